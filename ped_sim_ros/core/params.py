@@ -1,0 +1,170 @@
+"""Model parameters: one dataclass per model, every field with unit, symbol and source.
+
+Sources
+-------
+[HMS94] Helbing, Molnar, Schweitzer, "Computer simulations of pedestrian dynamics and
+        trail formation" (1994), the paper this package implements (equation labels as
+        in its .tex: Eq1, Eq3-Eq9, diffgl, intdar, prod, frank1, frank2).
+[HM95]  Helbing, Molnar, "Social force model for pedestrian dynamics",
+        Phys. Rev. E 51, 4282 (1995): the parameter values of the elliptical
+        specification (V0, sigma, U0, R, tau, 2phi, c, 1.3 v0, N(1.34, 0.26^2)).
+        The seed paper gives no numbers; all implementations of HM95 we read agree on
+        these values (see shared/research/physics.md, table 2.2).
+[P]     Our own choice, with the reason next to it.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+
+def _check_range(name: str, value: float, lo: float | None, hi: float | None,
+                 lo_open: bool = False) -> None:
+    if not isinstance(value, (int, float)) or isinstance(value, bool):
+        raise ValueError(f"{name}: expected a number, got {value!r}")
+    if not math.isfinite(value):
+        raise ValueError(f"{name}: expected a finite number, got {value!r}")
+    if lo is not None and (value < lo or (lo_open and value == lo)):
+        op = ">" if lo_open else ">="
+        raise ValueError(f"{name}: expected {op} {lo}, got {value!r}")
+    if hi is not None and value > hi:
+        raise ValueError(f"{name}: expected <= {hi}, got {value!r}")
+
+
+def _meta(unit: str, symbol: str, source: str, lo=None, hi=None, lo_open=False, doc=""):
+    return {"unit": unit, "symbol": symbol, "source": source, "lo": lo, "hi": hi,
+            "lo_open": lo_open, "doc": doc}
+
+
+class _Validated:
+    """Mixin: range-checks every field from its metadata; ``replace`` keeps validation."""
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            m = f.metadata
+            if "lo" in m:
+                _check_range(f.name, getattr(self, f.name), m["lo"], m["hi"], m["lo_open"])
+                setattr(self, f.name, float(getattr(self, f.name)))
+        self._check_relations()
+
+    def _check_relations(self) -> None:
+        pass
+
+    def replace(self, **changes):
+        unknown = set(changes) - {f.name for f in dataclasses.fields(self)}
+        if unknown:
+            raise ValueError(f"unknown parameter(s): {', '.join(sorted(unknown))}; "
+                             f"known: {', '.join(f.name for f in dataclasses.fields(self))}")
+        return dataclasses.replace(self, **changes)
+
+    def as_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def describe(cls) -> list[tuple[str, object, str, str, str, str]]:
+        """(name, default, unit, symbol, source, doc) for every parameter (README, ROS)."""
+        out = []
+        for f in dataclasses.fields(cls):
+            m = f.metadata
+            out.append((f.name, f.default, m.get("unit", ""), m.get("symbol", ""),
+                        m.get("source", ""), m.get("doc", "")))
+        return out
+
+
+@dataclass
+class SocialForceParams(_Validated):
+    """Elliptical specification of the social force model, [HMS94] Eq1-Eq9, values [HM95].
+
+    dv/dt = (v0 e - v)/tau - grad_r [V_B + V_int] + fluctuations,     (Eq1, Eq3, Eq8)
+    V_B(d) = U0 exp(-d/R),  V_beta(b) = V0 exp(-b/sigma),                (Eq4, Eq5)
+    2b = sqrt((|r| + |r - s e_beta|)^2 - s^2),  s = v_beta * step_time. (Eq7)
+    """
+
+    tau: float = field(default=0.5, metadata=_meta(
+        "s", "tau_alpha", "[HM95]", 0.01, 100.0, doc="relaxation time of the driving term (Eq3)"))
+    V0: float = field(default=2.1, metadata=_meta(
+        "m^2/s^2", "V^0_alpha_beta", "[HM95]", 0.0, 1e3,
+        doc="strength of the pedestrian repulsion potential (Eq5, Eq6)"))
+    sigma: float = field(default=0.3, metadata=_meta(
+        "m", "sigma", "[HM95]", 0.0, 10.0, lo_open=True,
+        doc="range of the pedestrian repulsion potential V(b) = V0 exp(-b/sigma)"))
+    U0: float = field(default=10.0, metadata=_meta(
+        "m^2/s^2", "U^0_alpha_B", "[HM95]", 0.0, 1e4,
+        doc="strength of the border repulsion potential (Eq4)"))
+    R: float = field(default=0.2, metadata=_meta(
+        "m", "R", "[HM95]", 0.0, 10.0, lo_open=True,
+        doc="range of the border repulsion U(d) = U0 exp(-d/R)"))
+    step_time: float = field(default=2.0, metadata=_meta(
+        "s", "Delta t (Eq7)", "[HM95] 2 s; 0.4 s in later implementations", 0.0, 10.0,
+        doc="time of one step in the ellipse of Eq7: s_beta = v_beta * step_time. Not the "
+            "integration step. Scenarios may override it (docs/results.md)"))
+    phi_deg: float = field(default=100.0, metadata=_meta(
+        "deg", "phi (2phi = 200 deg)", "[HM95]", 0.0, 180.0,
+        doc="half angle of the field of view; forces from outside it are weighted by c"))
+    c: float = field(default=0.5, metadata=_meta(
+        "1", "c", "[HM95]", 0.0, 1.0, doc="weight of influences from behind"))
+    max_speed_factor: float = field(default=1.3, metadata=_meta(
+        "1", "v_max / v0", "[HM95]", 1.0, 10.0, doc="speed cap v_max = 1.3 v0"))
+    speed_mean: float = field(default=1.34, metadata=_meta(
+        "m/s", "<v0>", "[HM95], Weidmann 1993", 0.0, 10.0,
+        doc="mean of the normal distribution of desired speeds (Eq2)"))
+    speed_std: float = field(default=0.26, metadata=_meta(
+        "m/s", "sqrt(sigma) of Eq2", "[HM95]", 0.0, 10.0,
+        doc="standard deviation of desired speeds"))
+    speed_min: float = field(default=0.5, metadata=_meta(
+        "m/s", "", "[P] truncation: 3.1 sd below the mean, 0.1 % of draws", 0.0, 10.0,
+        doc="desired speeds are drawn from N(mean, std^2) truncated to [speed_min, speed_max]"))
+    speed_max: float = field(default=2.2, metadata=_meta(
+        "m/s", "", "[P] truncation: 3.3 sd above the mean", 0.0, 10.0, lo_open=True,
+        doc="upper truncation of desired speeds"))
+    noise: float = field(default=0.0, metadata=_meta(
+        "m/s^(3/2)", "sqrt(2 D_v)", "[P] the paper gives no amplitude", 0.0, 100.0,
+        doc="strength of the white-noise fluctuation term of Eq1: dv += noise*sqrt(dt)*N(0,1)"))
+    cutoff: float = field(default=2.0, metadata=_meta(
+        "m", "b_c", "[P] see docs: force error < 0.9 % of V0/sigma", 0.1, 20.0,
+        doc="pairs with semi-minor axis b > cutoff do not interact; the neglected force per "
+            "pair is at most V0/sigma * exp(-cutoff/sigma)"))
+    wall_cutoff: float = field(default=1.5, metadata=_meta(
+        "m", "d_c", "[P] U0/R exp(-1.5/0.2) = 0.028 m/s^2", 0.1, 20.0,
+        doc="borders farther than this exert no force"))
+    dt: float = field(default=0.05, metadata=_meta(
+        "s", "Delta t (integration)", "[P] stability test in test/test_core.py", 0.001, 0.5,
+        doc="integration step of the semi-implicit Euler scheme"))
+
+    def _check_relations(self) -> None:
+        if self.speed_min > self.speed_max:
+            raise ValueError(f"speed_min: expected <= speed_max ({self.speed_max}), "
+                             f"got {self.speed_min}")
+
+    @property
+    def cos_phi(self) -> float:
+        return math.cos(math.radians(self.phi_deg))
+
+
+@dataclass
+class TrailParams(_Validated):
+    """Trail potential of the active walker extension, [HMS94] diffgl, intdar, prod.
+
+    dV_tr/dt = -V_tr/T + sum_b Q_b,   Q_a(r) = -q V_a{b[r - r_a]}.
+    """
+
+    enabled: bool = False
+    q: float = field(default=0.0, metadata=_meta(
+        "1/s", "q", "[HMS94] prod; value free (the paper gives none)", 0.0, 1e4,
+        doc="strength of the attraction of new markings (advantage of existing trails)"))
+    T: float = field(default=100.0, metadata=_meta(
+        "s", "T", "[HMS94] diffgl; value free", 0.0, 1e7, lo_open=True,
+        doc="durability of the markings (decay rate 1/T)"))
+    resolution: float = field(default=0.25, metadata=_meta(
+        "m", "", "[P]", 0.01, 10.0, doc="cell size of the trail grid"))
+    V0: float = field(default=2.1, metadata=_meta(
+        "m^2/s^2", "V_a(0)", "[HMS94] same shape as the repulsion (prod)", 0.0, 1e3,
+        doc="amplitude of the footprint shape V_a(b) = V0 exp(-b/sigma)"))
+    sigma: float = field(default=0.3, metadata=_meta(
+        "m", "sigma", "[HMS94] same shape as the repulsion (prod)", 0.0, 10.0, lo_open=True,
+        doc="range of the footprint shape"))
+
+    def __post_init__(self) -> None:
+        self.enabled = bool(self.enabled)
+        super().__post_init__()
