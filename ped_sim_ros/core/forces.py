@@ -1,0 +1,362 @@
+"""Force laws of the social force model, written as the paper's equations.
+
+[HMS94] Helbing, Molnar, Schweitzer (1994), equation labels of the .tex:
+
+* driving term (Eq3):        f0 = (v0 e - v) / tau
+* border repulsion (Eq4):    f_B = -grad_r U(|r - r_B|),  U(d) = U0 exp(-d/R)
+  (functional form and values from [HM95] Phys. Rev. E 51, 4282)
+* pedestrian repulsion (Eq5, Eq6): f_ab = -grad_{r_ab} V(b(r_ab)),  V(b) = V0 exp(-b/sigma)
+* ellipse semi-minor axis (Eq7):
+      2b = sqrt((|r| + |r - s|)^2 - |s|^2),   r = r_a - r_b,   s = v_b * step_time
+  whose exact gradient follows from d(2b) = A dA / (2b), A = |r| + |r - s|:
+      grad_r b = A / (4b) * (r/|r| + (r - s)/|r - s|)
+* perception [HM95]: a force whose source lies outside the field of view (angle 2phi
+  around the desired direction e_a) is weighted by c:
+      w = 1 if e_a . (-f) >= |f| cos(phi) else c
+
+Here s is the other walker's *actual* step (velocity times step_time): the ellipse points
+where beta is going. (HM95 writes v_b e_b; with e_b the direction of motion this is the
+same.) Everything here is plain numba, no ROS, usable and testable alone.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+#: Semi-minor axes below this are clamped: b = 0 on the focal segment between r_b and
+#: r_b + s, where the gradient is finite but the formula is 0/0 (physics.md 2.1).
+B_MIN = 1e-4
+
+
+@njit(cache=True)
+def ellipse_b(rx, ry, sx, sy):
+    """Semi-minor axis b of Eq7 for relative position r = (rx, ry) and step s = (sx, sy)."""
+    d1 = math.sqrt(rx * rx + ry * ry)
+    d2 = math.sqrt((rx - sx) ** 2 + (ry - sy) ** 2)
+    a = d1 + d2
+    s2 = sx * sx + sy * sy
+    q = a * a - s2
+    if q <= 0.0:
+        return 0.0
+    return 0.5 * math.sqrt(q)
+
+
+@njit(cache=True)
+def ellipse_b_grad(rx, ry, sx, sy):
+    """(b, db/drx, db/dry) of Eq7; the gradient is exact (see module docstring).
+
+    Returns a zero gradient at r = 0 or r = s (the foci), where b's gradient is undefined.
+    """
+    d1 = math.sqrt(rx * rx + ry * ry)
+    dx2 = rx - sx
+    dy2 = ry - sy
+    d2 = math.sqrt(dx2 * dx2 + dy2 * dy2)
+    a = d1 + d2
+    q = a * a - (sx * sx + sy * sy)
+    b = 0.5 * math.sqrt(q) if q > 0.0 else 0.0
+    if d1 == 0.0 or d2 == 0.0:
+        return b, 0.0, 0.0
+    bb = b if b > B_MIN else B_MIN
+    k = a / (4.0 * bb)
+    return b, k * (rx / d1 + dx2 / d2), k * (ry / d1 + dy2 / d2)
+
+
+@njit(cache=True)
+def repulsion_potential(rx, ry, sx, sy, V0, sigma):
+    """V(b) = V0 exp(-b/sigma) of Eq5/Eq6 for one pair (used by tests and the trail stamp)."""
+    return V0 * math.exp(-ellipse_b(rx, ry, sx, sy) / sigma)
+
+
+@njit(cache=True)
+def pair_force(rx, ry, sx, sy, V0, sigma):
+    """f_ab = -grad_r V0 exp(-b/sigma) = (V0/sigma) exp(-b/sigma) grad_r b   (Eq5)."""
+    b, gx, gy = ellipse_b_grad(rx, ry, sx, sy)
+    m = V0 / sigma * math.exp(-b / sigma)
+    return b, m * gx, m * gy
+
+
+@njit(cache=True)
+def view_weight(ex, ey, fx, fy, cos_phi, c):
+    """Perception weight w(e, -f) of [HM95]: 1 inside the view cone, c outside."""
+    fn = math.sqrt(fx * fx + fy * fy)
+    if -(ex * fx + ey * fy) >= fn * cos_phi:
+        return 1.0
+    return c
+
+
+@njit(cache=True)
+def border_force(dx, dy, U0, R):
+    """f_B = -grad U0 exp(-d/R) for the vector (dx, dy) = r_a - r_B from the border (Eq4)."""
+    d = math.sqrt(dx * dx + dy * dy)
+    if d == 0.0:
+        return 0.0, 0.0
+    m = U0 / R * math.exp(-d / R) / d
+    return m * dx, m * dy
+
+
+def interaction_radius(cutoff_b: float, s_max: float) -> float:
+    """Largest centre distance |r| at which b <= cutoff_b, for steps up to s_max.
+
+    From 2b = sqrt(A^2 - s^2) <= 2 b_c  =>  A <= sqrt(4 b_c^2 + s^2), and
+    |r| - |r - s| <= s  =>  2|r| <= A + s. The neighbour grid uses this as cell size.
+    """
+    return 0.5 * (math.sqrt(4.0 * cutoff_b ** 2 + s_max ** 2) + s_max)
+
+
+def cutoff_force_error(cutoff_b: float, V0: float, sigma: float) -> float:
+    """Largest force (m/s^2) one neglected pair could have exerted: (V0/sigma) e^{-b_c/sigma}.
+
+    |grad b| >= 1 (b grows at least as fast as the distance across the ellipse), so this
+    is the magnitude of the force at b = b_c along the minor axis; with the defaults
+    (b_c = 2 m) it is 0.0089 m/s^2, 0.3 % of the driving acceleration v0/tau = 2.7 m/s^2.
+    """
+    return V0 / sigma * math.exp(-cutoff_b / sigma)
+
+
+
+
+@njit(cache=True)
+def _force_on(i, pos, vel, edes, v0, tau, rlim2,
+                        cell_start, order, gx0, gy0, gcell, gnx, gny, periodic, period,
+                        V0, sigma, step_time, b_cut, cos_phi, c,
+                        segs, seg_obj, bstart, bitems, bx0, by0, bcell, bnx, bny,
+                        U0, R, wall_cutoff,
+                        rob_pos, rob_vel, rob_radius, V0_robot):
+    """Total social force per walker, [HMS94] Eq8:
+
+        f_a = (v0_a e_a - v_a)/tau_a + sum_B f_aB + sum_b w f_ab + sum_robots w f_a,robot
+
+    Pairs come from the cell list (``neighbours``); borders from the ``BorderField``
+    buckets (nearest point per border object). A robot repels like a pedestrian moving
+    with the robot's velocity whose ellipse is widened by the robot radius:
+    b_eff = max(b - radius, 0). Writes acc[i] for i < n; each i is independent, so the
+    loop runs in parallel (prange) without races.
+
+    This function computes one walker; the drivers below loop over walkers.
+    """
+    px = pos[i, 0]
+    py = pos[i, 1]
+    ex = edes[i, 0]
+    ey = edes[i, 1]
+    # driving term, Eq3
+    ax = (v0[i] * ex - vel[i, 0]) / tau[i]
+    ay = (v0[i] * ey - vel[i, 1]) / tau[i]
+    # pedestrians, Eq5-Eq7
+    ccx = int(math.floor((px - gx0) / gcell))
+    ccy = int(math.floor((py - gy0) / gcell))
+    ccx = min(max(ccx, 0), gnx - 1)
+    ccy = min(max(ccy, 0), gny - 1)
+    for dy in range(-1, 2):
+        cy = ccy + dy
+        if cy < 0 or cy >= gny:
+            continue
+        for dx in range(-1, 2):
+            cx = ccx + dx
+            if periodic:
+                cx = cx % gnx
+            elif cx < 0 or cx >= gnx:
+                continue
+            k = cy * gnx + cx
+            for jj in range(cell_start[k], cell_start[k + 1]):
+                j = order[jj]
+                if j == i:
+                    continue
+                rx = px - pos[j, 0]
+                ry = py - pos[j, 1]
+                if periodic:
+                    if rx > 0.5 * period:
+                        rx -= period
+                    elif rx < -0.5 * period:
+                        rx += period
+                sx = vel[j, 0] * step_time
+                sy = vel[j, 1] * step_time
+                # cheap reject: b <= b_c needs |r| <= (sqrt(4 b_c^2 + s^2) + s) / 2
+                if rx * rx + ry * ry > rlim2[j]:
+                    continue
+                b, gbx, gby = ellipse_b_grad(rx, ry, sx, sy)
+                if b > b_cut:
+                    continue
+                m = V0 / sigma * math.exp(-b / sigma)
+                fx = m * gbx
+                fy = m * gby
+                w = view_weight(ex, ey, fx, fy, cos_phi, c)
+                ax += w * fx
+                ay += w * fy
+    # robots: pedestrians with the robot's velocity and a body radius
+    for r in range(rob_pos.shape[0]):
+        rx = px - rob_pos[r, 0]
+        ry = py - rob_pos[r, 1]
+        sx = rob_vel[r, 0] * step_time
+        sy = rob_vel[r, 1] * step_time
+        b, gbx, gby = ellipse_b_grad(rx, ry, sx, sy)
+        be = b - rob_radius[r]
+        if be < 0.0:
+            be = 0.0
+        if be > b_cut:
+            continue
+        m = V0_robot / sigma * math.exp(-be / sigma)
+        fx = m * gbx
+        fy = m * gby
+        w = view_weight(ex, ey, fx, fy, cos_phi, c)
+        ax += w * fx
+        ay += w * fy
+    # borders, Eq4: nearest point of each border object within the cutoff
+    if segs.shape[0] > 0:
+        bcx = int(math.floor((px - bx0) / bcell))
+        bcy = int(math.floor((py - by0) / bcell))
+        bcx = min(max(bcx, 0), bnx - 1)
+        bcy = min(max(bcy, 0), bny - 1)
+        k = bcy * bnx + bcx
+        cur = -1
+        best = 1e300
+        bdx = 0.0
+        bdy = 0.0
+        for jj in range(bstart[k], bstart[k + 1] + 1):
+            last = jj == bstart[k + 1]
+            o = -2 if last else seg_obj[bitems[jj]]
+            if o != cur:
+                if cur >= 0 and best <= wall_cutoff:
+                    fx, fy = border_force(bdx, bdy, U0, R)
+                    ax += fx
+                    ay += fy
+                cur = o
+                best = 1e300
+            if last:
+                break
+            s = bitems[jj]
+            x0 = segs[s, 0]
+            y0 = segs[s, 1]
+            ux = segs[s, 2] - x0
+            uy = segs[s, 3] - y0
+            l2 = ux * ux + uy * uy
+            t = 0.0
+            if l2 > 0.0:
+                t = ((px - x0) * ux + (py - y0) * uy) / l2
+                t = min(max(t, 0.0), 1.0)
+            ddx = px - (x0 + t * ux)
+            ddy = py - (y0 + t * uy)
+            d = math.sqrt(ddx * ddx + ddy * ddy)
+            if d < best:
+                best = d
+                bdx = ddx
+                bdy = ddy
+    return ax, ay
+
+
+def _drive_parallel(pos, vel, edes, v0, tau, n, rlim2,
+                    cell_start, order, gx0, gy0, gcell, gnx, gny, periodic, period,
+                    V0, sigma, step_time, b_cut, cos_phi, c,
+                    segs, seg_obj, bstart, bitems, bx0, by0, bcell, bnx, bny,
+                    U0, R, wall_cutoff, rob_pos, rob_vel, rob_radius, V0_robot, acc):
+    nchunk = 64
+    size = (n + nchunk - 1) // nchunk
+    for ch in prange(nchunk):
+        for i in range(ch * size, min(n, ch * size + size)):
+            ax, ay = _force_on(i, pos, vel, edes, v0, tau, rlim2,
+                               cell_start, order, gx0, gy0, gcell, gnx, gny,
+                               periodic, period, V0, sigma, step_time, b_cut, cos_phi,
+                               c, segs, seg_obj, bstart, bitems, bx0, by0, bcell, bnx,
+                               bny, U0, R, wall_cutoff, rob_pos, rob_vel, rob_radius,
+                               V0_robot)
+            acc[i, 0] = ax
+            acc[i, 1] = ay
+
+
+def _drive_serial(pos, vel, edes, v0, tau, n, rlim2,
+                  cell_start, order, gx0, gy0, gcell, gnx, gny, periodic, period,
+                  V0, sigma, step_time, b_cut, cos_phi, c,
+                  segs, seg_obj, bstart, bitems, bx0, by0, bcell, bnx, bny,
+                  U0, R, wall_cutoff, rob_pos, rob_vel, rob_radius, V0_robot, acc):
+    for i in range(n):
+        ax, ay = _force_on(i, pos, vel, edes, v0, tau, rlim2,
+                           cell_start, order, gx0, gy0, gcell, gnx, gny,
+                           periodic, period, V0, sigma, step_time, b_cut, cos_phi,
+                           c, segs, seg_obj, bstart, bitems, bx0, by0, bcell, bnx,
+                           bny, U0, R, wall_cutoff, rob_pos, rob_vel, rob_radius,
+                           V0_robot)
+        acc[i, 0] = ax
+        acc[i, 1] = ay
+
+
+#: All cores (prange over 64 chunks of walkers) and one core, for comparison. The
+#: per-walker work is a plain function, so the parallel transform never touches it.
+social_forces_parallel = njit(parallel=True, cache=True)(_drive_parallel)
+social_forces_serial = njit(cache=True)(_drive_serial)
+
+
+@njit(cache=True)
+def reject_radii2(vel, n, step_time, b_cut):
+    """Per walker beta: squared centre distance beyond which b > b_c for its own step s
+    (``interaction_radius``); lets the pair loop skip most candidates before Eq7."""
+    out = np.empty(n)
+    for j in range(n):
+        s = step_time * math.sqrt(vel[j, 0] ** 2 + vel[j, 1] ** 2)
+        r = 0.5 * (math.sqrt(4.0 * b_cut * b_cut + s * s) + s)
+        out[j] = r * r * (1.0 + 1e-12)
+    return out
+
+@njit(cache=True)
+def integrate(pos, vel, acc, v0, n, dt, vmax_factor, noise_kick):
+    """Semi-implicit (symplectic) Euler, [HMS94] Eq1 + Eq9 with the speed cap of [HM95]:
+
+        w = v + dt f + fluctuation,  v = w * min(1, v_max / |w|),  r += dt v   (new v)
+
+    ``noise_kick`` (n,2) holds the fluctuation increments (noise * sqrt(dt) * N(0,1)), or
+    is empty when the fluctuation strength is zero.
+    """
+    has_noise = noise_kick.shape[0] >= n and n > 0
+    for i in range(n):
+        wx = vel[i, 0] + dt * acc[i, 0]
+        wy = vel[i, 1] + dt * acc[i, 1]
+        if has_noise:
+            wx += noise_kick[i, 0]
+            wy += noise_kick[i, 1]
+        sp = math.sqrt(wx * wx + wy * wy)
+        vm = vmax_factor * v0[i]
+        if sp > vm:
+            wx *= vm / sp
+            wy *= vm / sp
+        vel[i, 0] = wx
+        vel[i, 1] = wy
+        pos[i, 0] += dt * wx
+        pos[i, 1] += dt * wy
+
+
+@njit(cache=True)
+def guard_crossings(old, pos, vel, n, segs, seg_obj, bstart, bitems, bx0, by0, bcell,
+                    bnx, bny):
+    """Cancel any step that touches a border: the walker stays where it was and keeps only
+    the velocity component along the wall. Returns the number of cancelled steps."""
+    hits = 0
+    if segs.shape[0] == 0:
+        return 0
+    for i in range(n):
+        px, py = old[i, 0], old[i, 1]
+        qx, qy = pos[i, 0], pos[i, 1]
+        bcx = min(max(int(math.floor((px - bx0) / bcell)), 0), bnx - 1)
+        bcy = min(max(int(math.floor((py - by0) / bcell)), 0), bny - 1)
+        k = bcy * bnx + bcx
+        for jj in range(bstart[k], bstart[k + 1]):
+            s = bitems[jj]
+            x0, y0, x1, y1 = segs[s, 0], segs[s, 1], segs[s, 2], segs[s, 3]
+            rx, ry = qx - px, qy - py
+            sx, sy = x1 - x0, y1 - y0
+            den = rx * sy - ry * sx
+            if den == 0.0:
+                continue
+            wx, wy = x0 - px, y0 - py
+            t = (wx * sy - wy * sx) / den
+            u = (wx * ry - wy * rx) / den
+            if -1e-12 <= t <= 1.0 + 1e-12 and -1e-12 <= u <= 1.0 + 1e-12:
+                pos[i, 0] = px
+                pos[i, 1] = py
+                l2 = sx * sx + sy * sy
+                if l2 > 0.0:
+                    vt = (vel[i, 0] * sx + vel[i, 1] * sy) / l2
+                    vel[i, 0] = vt * sx
+                    vel[i, 1] = vt * sy
+                hits += 1
+                break
+    return hits

@@ -1,0 +1,511 @@
+"""The simulation: state + world + force law + integrator, one ``step()`` at a time.
+
+    sim = Simulation(bounds=(0, 0, 50, 10), walls=[...], params=SocialForceParams())
+    d = sim.add_destination(area=RectArea(...))           # or direction=(1, 0)
+    r = sim.add_route([d], on_arrival="remove")
+    ids = sim.add_walkers(xy, route=r, flow=0)
+    sim.step(100)
+
+No ROS here: the ROS node (``ped_sim_ros.ros.sim_node``) and the CLI drive this class.
+Randomness (desired speeds, fluctuations, spawn positions) comes from one seeded
+``numpy.random.Generator``, so a seed reproduces a run exactly.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numba import njit
+
+from . import forces
+from .neighbours import CellGrid
+from .params import SocialForceParams
+from .state import CrowdState
+from .world import BorderField, RouteField, grid_outline_segments
+
+# destination kinds in the numba tables
+_RECT, _CIRCLE, _DIRECTION = 0, 1, 2
+
+
+@dataclass
+class Destination:
+    """Where walkers head: an area (rect/circle/point) or a fixed direction."""
+
+    kind: int
+    param: tuple          # rect: x0,y0,x1,y1; circle: x,y,r; direction: ex,ey
+    radius: float = 0.5   # arrival tolerance, m (distance to the area)
+    route: int = -1       # index of the route field, -1 = straight line
+    area: object = None   # the original Area object (for drawing, ROS replies)
+
+
+@dataclass
+class Route:
+    destinations: list
+    on_arrival: str = "remove"   # remove | loop | stop
+
+
+def _area_to_table(area, radius):
+    """Map an Area-like object (kind + data) to a destination row."""
+    kind = getattr(area, "kind", None)
+    data = getattr(area, "data", None)
+    if kind == "rect":
+        x0, y0, x1, y1 = (float(v) for v in data)
+        return _RECT, (min(x0, x1), min(y0, y1), max(x0, x1), max(y0, y1))
+    if kind == "circle":
+        x, y, r = (float(v) for v in data)
+        return _CIRCLE, (x, y, r, 0.0)
+    if kind == "point":
+        x, y = (float(v) for v in data)
+        return _CIRCLE, (x, y, 0.0, 0.0)
+    if kind == "polygon":
+        pts = np.asarray(data, float)
+        lo, hi = pts.min(0), pts.max(0)
+        return _RECT, (lo[0], lo[1], hi[0], hi[1])
+    raise ValueError(f"unsupported destination area {area!r}")
+
+
+class Simulation:
+    def __init__(self, bounds, walls=(), obstacles=(), occupancy=None,
+                 periodic_x: bool = False, params: SocialForceParams | None = None,
+                 seed: int = 0, parallel: bool = True, route_resolution: float = 0.2):
+        self.params = params or SocialForceParams()
+        self.bounds = tuple(float(v) for v in bounds)
+        if not (self.bounds[2] > self.bounds[0] and self.bounds[3] > self.bounds[1]):
+            raise ValueError(f"bounds: expected xmin < xmax and ymin < ymax, got {bounds}")
+        self.periodic_x = bool(periodic_x)
+        self.rng = np.random.default_rng(seed)
+        self.seed = seed
+        self.parallel = parallel
+        self.state = CrowdState()
+        self.time = 0.0
+        self.steps = 0
+        self.blocked_steps = 0
+        self.route_resolution = route_resolution
+        self.destinations: list[Destination] = []
+        self.routes: list[Route] = []
+        self._route_fields: list[RouteField] = []
+        self._route_stack = np.zeros((0, 1, 1, 2))
+        self.robots_pos = np.zeros((0, 2))
+        self.robots_vel = np.zeros((0, 2))
+        self.robots_radius = np.zeros(0)
+        self.robot_V0 = self.params.V0
+        self.extra_forces = []   # callables (sim, acc) adding e.g. the trail force
+        self.removed_log: list[np.ndarray] = []  # ids removed since last drained
+        self._obstacles = [np.asarray(o, float).reshape(-1, 2) for o in obstacles]
+        self._walls = [np.asarray(w, float).reshape(-1, 2) for w in walls]
+        self._occupancy = occupancy
+        self._build_borders()
+        self._grid = None
+        self._grid_key = None
+
+    # ----------------------------------------------------------------- world
+    def _build_borders(self) -> None:
+        segs, objs = [], []
+        obj = 0
+        for line in self._walls:
+            if len(line) >= 2:
+                segs.append(np.column_stack([line[:-1], line[1:]]))
+                objs.append(np.full(len(line) - 1, obj))
+                obj += 1
+        for poly in self._obstacles:
+            if len(poly) >= 3:
+                closed = np.vstack([poly, poly[:1]])
+                segs.append(np.column_stack([closed[:-1], closed[1:]]))
+                objs.append(np.full(len(poly), obj))
+                obj += 1
+        occ = self._occupancy
+        if occ is not None:
+            ms, mo = grid_outline_segments(occ.occupied_mask(), occ.origin[0], occ.origin[1],
+                                           occ.resolution)
+            if len(ms):
+                segs.append(ms)
+                objs.append(mo + obj)
+        self.segments = np.vstack(segs) if segs else np.zeros((0, 4))
+        self.segment_objects = np.concatenate(objs) if objs else np.zeros(0, np.int64)
+        p = self.params
+        reach = max(p.wall_cutoff, 0.6)  # >= the longest step, for the crossing guard
+        self.borders = BorderField(self.segments, self.segment_objects, self.bounds, reach)
+
+    def set_walls(self, walls=(), obstacles=(), occupancy=None) -> None:
+        """Replace the borders (ROS SetMap); route fields are recomputed."""
+        self._walls = [np.asarray(w, float).reshape(-1, 2) for w in walls]
+        self._obstacles = [np.asarray(o, float).reshape(-1, 2) for o in obstacles]
+        self._occupancy = occupancy
+        self._build_borders()
+        fields = []
+        for d in self.destinations:
+            if d.route >= 0 or (not self.borders.empty and d.kind != _DIRECTION):
+                d.route = len(fields)
+                fields.append(self._make_route(d))
+            else:
+                d.route = -1
+        self._route_fields = fields
+        self._restack_routes()
+
+    def walkable(self, points, clearance: float = 0.2) -> np.ndarray:
+        """Inside the bounds, off the walls by ``clearance``, not inside an obstacle or an
+        occupied map cell."""
+        pts = np.asarray(points, float).reshape(-1, 2)
+        xmin, ymin, xmax, ymax = self.bounds
+        ok = (pts[:, 0] >= xmin) & (pts[:, 0] <= xmax) & (pts[:, 1] >= ymin) & \
+             (pts[:, 1] <= ymax) & np.all(np.isfinite(pts), axis=1)
+        if not self.borders.empty and ok.any():
+            ok[ok] = self.borders.distance(pts[ok]) >= clearance
+        for poly in self._obstacles:
+            if ok.any():
+                ok[ok] &= ~_points_in_polygon(pts[ok], poly)
+        occ = self._occupancy
+        if occ is not None and ok.any():
+            mask = occ.occupied_mask()
+            c = np.floor((pts[ok, 0] - occ.origin[0]) / occ.resolution).astype(int)
+            r = np.floor((pts[ok, 1] - occ.origin[1]) / occ.resolution).astype(int)
+            inside = (r >= 0) & (r < mask.shape[0]) & (c >= 0) & (c < mask.shape[1])
+            bad = np.zeros(len(c), bool)
+            bad[inside] = mask[r[inside], c[inside]]
+            ok[ok] &= ~bad
+        return ok
+
+    # ----------------------------------------------------------------- destinations
+    def add_destination(self, area=None, direction=None, radius: float = 0.5) -> int:
+        """Register a destination; walls between walkers and it get a route field."""
+        if (area is None) == (direction is None):
+            raise ValueError("give exactly one of area or direction")
+        if direction is not None:
+            e = np.asarray(direction, float)
+            nrm = float(np.hypot(*e))
+            if not math.isfinite(nrm) or nrm == 0:
+                raise ValueError(f"direction: expected a non-zero finite vector, got {direction}")
+            d = Destination(_DIRECTION, (e[0] / nrm, e[1] / nrm, 0.0, 0.0), 0.0, -1, None)
+        else:
+            kind, param = _area_to_table(area, radius)
+            d = Destination(kind, param, float(radius), -1, area)
+            if not self.borders.empty:
+                d.route = len(self._route_fields)
+                self._route_fields.append(self._make_route(d))
+                self._restack_routes()
+        self.destinations.append(d)
+        return len(self.destinations) - 1
+
+    def _make_route(self, d: Destination) -> RouteField:
+        def goal_mask(centers):
+            dist = _dest_distance(centers, d.kind, d.param)
+            return dist <= max(d.radius, 0.5 * self.route_resolution)
+        return RouteField(self.bounds, self.borders, goal_mask, self.route_resolution)
+
+    def _restack_routes(self) -> None:
+        if self._route_fields:
+            self._route_stack = np.ascontiguousarray(
+                np.stack([f.grad for f in self._route_fields]))
+        else:
+            self._route_stack = np.zeros((0, 1, 1, 2))
+
+    def add_route(self, destinations, on_arrival: str = "remove") -> int:
+        if on_arrival not in ("remove", "loop", "stop"):
+            raise ValueError(f"on_arrival: expected remove, loop or stop, got {on_arrival!r}")
+        dests = [int(d) for d in destinations]
+        if not dests or any(d < 0 or d >= len(self.destinations) for d in dests):
+            raise ValueError(f"route: unknown destination in {dests}")
+        self.routes.append(Route(dests, on_arrival))
+        return len(self.routes) - 1
+
+    # ----------------------------------------------------------------- walkers
+    def sample_speeds(self, k: int, mean=None, std=None, lo=None, hi=None) -> np.ndarray:
+        """Desired speeds from N(mean, std^2) truncated to [lo, hi] by resampling (Eq2)."""
+        p = self.params
+        mean = p.speed_mean if mean is None else mean
+        std = p.speed_std if std is None else std
+        lo = p.speed_min if lo is None else lo
+        hi = p.speed_max if hi is None else hi
+        out = self.rng.normal(mean, std, k)
+        bad = (out < lo) | (out > hi)
+        for _ in range(100):
+            if not bad.any():
+                break
+            out[bad] = self.rng.normal(mean, std, int(bad.sum()))
+            bad = (out < lo) | (out > hi)
+        out[bad] = np.clip(out[bad], lo, hi)
+        return out
+
+    def add_walkers(self, xy, route: int, flow: int = 0, v0=None, vel=None,
+                    tau=None) -> np.ndarray:
+        xy = np.asarray(xy, float).reshape(-1, 2)
+        k = len(xy)
+        if k == 0:
+            return np.zeros(0, np.int64)
+        if not np.all(np.isfinite(xy)):
+            raise ValueError("positions: expected finite numbers")
+        if route < 0 or route >= len(self.routes):
+            raise ValueError(f"route: unknown route {route}")
+        v0 = self.sample_speeds(k) if v0 is None else np.broadcast_to(
+            np.asarray(v0, float), (k,)).copy()
+        tau = self.params.tau if tau is None else tau
+        dest = self.routes[route].destinations[0]
+        return self.state.add(xy, vel, v0, tau, flow, route, 0, dest, self.time)
+
+    def sample_positions(self, area, k: int, min_spacing: float = 0.0,
+                         clearance: float = 0.25, tries: int = 50) -> np.ndarray:
+        """k walkable points in ``area`` (rejection sampling; spacing best effort)."""
+        pts = np.zeros((0, 2))
+        for _ in range(tries):
+            need = k - len(pts)
+            if need <= 0:
+                break
+            cand = np.asarray(area.sample(self.rng, max(2 * need, 8)), float)
+            cand = cand[self.walkable(cand, clearance)]
+            if min_spacing > 0 and len(cand):
+                others = np.vstack([pts, self.state.pos]) if self.state.n else pts
+                keep = []
+                for c in cand:
+                    if len(keep) + len(pts) >= k:
+                        break
+                    near = others if not keep else np.vstack([others, np.array(keep)])
+                    if len(near) == 0 or np.min(np.hypot(*(near - c).T)) >= min_spacing:
+                        keep.append(c)
+                cand = np.array(keep).reshape(-1, 2)
+            pts = np.vstack([pts, cand[:need]])
+        return pts[:k]
+
+    def remove_walkers(self, ids) -> np.ndarray:
+        rows = self.state.rows_of(ids)
+        rows = rows[rows >= 0]
+        removed = self.state.remove_rows(rows)
+        if len(removed):
+            self.removed_log.append(removed)
+        return removed
+
+    def drain_removed(self) -> np.ndarray:
+        out = np.concatenate(self.removed_log) if self.removed_log else np.zeros(0, np.int64)
+        self.removed_log = []
+        return out
+
+    def reset(self) -> None:
+        if self.state.n:
+            self.removed_log.append(self.state.id.copy())
+        self.state.clear()
+        self.time = 0.0
+        self.steps = 0
+
+    def set_robots(self, pos, vel, radius) -> None:
+        self.robots_pos = np.ascontiguousarray(np.asarray(pos, float).reshape(-1, 2))
+        self.robots_vel = np.ascontiguousarray(np.asarray(vel, float).reshape(-1, 2))
+        self.robots_radius = np.ascontiguousarray(np.asarray(radius, float).reshape(-1))
+
+    # ----------------------------------------------------------------- dynamics
+    def _dest_tables(self):
+        key = len(self.destinations)
+        if getattr(self, "_tables_key", None) != key:
+            self._dkind = np.array([d.kind for d in self.destinations] or [0], np.int64)
+            self._dparam = np.array([d.param for d in self.destinations] or [(0, 0, 0, 0)],
+                                    np.float64).reshape(-1, 4)
+            self._droute = np.array([d.route for d in self.destinations] or [-1], np.int64)
+            self._dradius = np.array([d.radius for d in self.destinations] or [0.0])
+            self._tables_key = key
+        return self._dkind, self._dparam, self._droute, self._dradius
+
+    def desired_directions(self) -> np.ndarray:
+        n = self.state.n
+        out = np.zeros((n, 2))
+        if n == 0:
+            return out
+        dkind, dparam, droute, _ = self._dest_tables()
+        rf = self._route_fields[0] if self._route_fields else None
+        rx0, ry0, rres = (rf.x0, rf.y0, rf.res) if rf else (0.0, 0.0, 1.0)
+        _desired(self.state.raw("pos"), self.state.raw("dest"), n, dkind, dparam, droute,
+                 self._route_stack, rx0, ry0, rres, self.periodic_x, out)
+        return out
+
+    def _neighbour_grid(self) -> CellGrid:
+        p = self.params
+        s_max = p.max_speed_factor * p.speed_max * p.step_time
+        radius = forces.interaction_radius(p.cutoff, s_max)
+        key = (radius, self.bounds, self.periodic_x)
+        if self._grid_key != key:
+            self._grid = CellGrid.covering(self.bounds, radius, self.periodic_x)
+            self._grid_key = key
+        return self._grid
+
+    def compute_accelerations(self, edes: np.ndarray | None = None) -> np.ndarray:
+        st, p = self.state, self.params
+        n = st.n
+        acc = np.zeros((n, 2))
+        if n == 0:
+            return acc
+        if edes is None:
+            edes = self.desired_directions()
+        g = self._neighbour_grid()
+        start, order = g.bin(st.raw("pos"), n)
+        kernel = forces.social_forces_parallel if self.parallel else forces.social_forces_serial
+        b = self.borders
+        rlim2 = forces.reject_radii2(st.raw("vel"), n, p.step_time, p.cutoff)
+        kernel(st.raw("pos"), st.raw("vel"), edes, st.raw("v0"), st.raw("tau"), n, rlim2,
+               start, order, g.x0, g.y0, g.cell, g.nx, g.ny, g.periodic_x, g.period,
+               p.V0, p.sigma, p.step_time, p.cutoff, p.cos_phi, p.c,
+               b.segs, b.obj, b.start, b.items, b.x0, b.y0, b.cell, b.nx, b.ny,
+               p.U0, p.R, p.wall_cutoff,
+               self.robots_pos, self.robots_vel, self.robots_radius, self.robot_V0,
+               acc)
+        for extra in self.extra_forces:
+            extra(self, acc)
+        return acc
+
+    def step(self, k: int = 1) -> None:
+        for _ in range(int(k)):
+            self._step_once()
+
+    def _step_once(self) -> None:
+        st, p = self.state, self.params
+        n = st.n
+        if n:
+            edes = self.desired_directions()
+            acc = self.compute_accelerations(edes)
+            if p.noise > 0:
+                kick = self.rng.normal(0.0, p.noise * math.sqrt(p.dt), (n, 2))
+            else:
+                kick = np.zeros((0, 2))
+            old = st.pos.copy()
+            forces.integrate(st.raw("pos"), st.raw("vel"), acc, st.raw("v0"), n, p.dt,
+                             p.max_speed_factor, kick)
+            b = self.borders
+            self.blocked_steps += forces.guard_crossings(
+                old, st.raw("pos"), st.raw("vel"), n, b.segs, b.obj, b.start, b.items,
+                b.x0, b.y0, b.cell, b.nx, b.ny)
+            if self.periodic_x:
+                xmin, _, xmax, _ = self.bounds
+                pos = st.raw("pos")
+                pos[:n, 0] = xmin + np.mod(pos[:n, 0] - xmin, xmax - xmin)
+            self._arrivals()
+        self.time += p.dt
+        self.steps += 1
+
+    def _arrivals(self) -> None:
+        st = self.state
+        dkind, dparam, _, dradius = self._dest_tables()
+        arrived = _arrived(st.raw("pos"), st.raw("dest"), st.n, dkind, dparam, dradius)
+        rows = np.nonzero(arrived)[0]
+        # walkers far outside the world are lost to it: remove them too
+        xmin, ymin, xmax, ymax = self.bounds
+        pos = st.pos
+        m = 5.0
+        out = np.nonzero((pos[:, 0] < xmin - m) | (pos[:, 0] > xmax + m) |
+                         (pos[:, 1] < ymin - m) | (pos[:, 1] > ymax + m))[0]
+        if len(rows) == 0 and len(out) == 0:
+            return
+        remove = list(out)
+        for r in rows:
+            route = self.routes[st.route[r]]
+            stage = st.stage[r] + 1
+            if stage < len(route.destinations):
+                st.raw("stage")[r] = stage
+                st.raw("dest")[r] = route.destinations[stage]
+            elif route.on_arrival == "loop":
+                st.raw("stage")[r] = 0
+                st.raw("dest")[r] = route.destinations[0]
+            elif route.on_arrival == "remove":
+                remove.append(r)
+            # "stop": stays at its last goal, the driving term holds it there
+        if remove:
+            removed = st.remove_rows(np.array(remove))
+            self.removed_log.append(removed)
+
+
+def _points_in_polygon(pts: np.ndarray, poly: np.ndarray) -> np.ndarray:
+    x, y = pts[:, 0], pts[:, 1]
+    inside = np.zeros(len(pts), bool)
+    xs, ys = poly[:, 0], poly[:, 1]
+    j = len(poly) - 1
+    for i in range(len(poly)):
+        cond = ((ys[i] > y) != (ys[j] > y))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            xint = (xs[j] - xs[i]) * (y - ys[i]) / (ys[j] - ys[i]) + xs[i]
+        inside ^= cond & (x < xint)
+        j = i
+    return inside
+
+
+def _dest_distance(points, kind, param):
+    pts = np.asarray(points, float)
+    if kind == _RECT:
+        x0, y0, x1, y1 = param
+        dx = np.maximum(np.maximum(x0 - pts[:, 0], 0), pts[:, 0] - x1)
+        dy = np.maximum(np.maximum(y0 - pts[:, 1], 0), pts[:, 1] - y1)
+        return np.hypot(dx, dy)
+    if kind == _CIRCLE:
+        x, y, r = param[0], param[1], param[2]
+        return np.maximum(np.hypot(pts[:, 0] - x, pts[:, 1] - y) - r, 0.0)
+    return np.full(len(pts), np.inf)
+
+
+@njit(cache=True)
+def _nearest_in_dest(px, py, kind, p):
+    if kind == 0:
+        return min(max(px, p[0]), p[2]), min(max(py, p[1]), p[3])
+    dx = px - p[0]
+    dy = py - p[1]
+    d = math.sqrt(dx * dx + dy * dy)
+    if d <= p[2] or d == 0.0:
+        return px, py
+    return p[0] + dx * p[2] / d, p[1] + dy * p[2] / d
+
+
+@njit(cache=True)
+def _desired(pos, dest, n, dkind, dparam, droute, rstack, rx0, ry0, rres, periodic, out):
+    """e_a of Eq3: towards the nearest point of the destination area, or along the route
+    field where walls stand between (fast marching, world.RouteField), or a fixed
+    direction."""
+    for i in range(n):
+        d = dest[i]
+        k = dkind[d]
+        if k == 2:
+            out[i, 0] = dparam[d, 0]
+            out[i, 1] = dparam[d, 1]
+            continue
+        px = pos[i, 0]
+        py = pos[i, 1]
+        r = droute[d]
+        if r >= 0:
+            ny, nx = rstack.shape[1], rstack.shape[2]
+            fx = (px - rx0) / rres - 0.5
+            fy = (py - ry0) / rres - 0.5
+            c0 = int(math.floor(fx))
+            r0 = int(math.floor(fy))
+            tx = fx - c0
+            ty = fy - r0
+            sx = 0.0
+            sy = 0.0
+            for dr in range(2):
+                for dc in range(2):
+                    rr = min(max(r0 + dr, 0), ny - 1)
+                    cc = min(max(c0 + dc, 0), nx - 1)
+                    w = (tx if dc else 1.0 - tx) * (ty if dr else 1.0 - ty)
+                    sx += w * rstack[r, rr, cc, 0]
+                    sy += w * rstack[r, rr, cc, 1]
+            nrm = math.sqrt(sx * sx + sy * sy)
+            if nrm > 1e-6:
+                out[i, 0] = sx / nrm
+                out[i, 1] = sy / nrm
+                continue
+        qx, qy = _nearest_in_dest(px, py, k, dparam[d])
+        dx = qx - px
+        dy = qy - py
+        nrm = math.sqrt(dx * dx + dy * dy)
+        if nrm > 1e-9:
+            out[i, 0] = dx / nrm
+            out[i, 1] = dy / nrm
+        else:
+            out[i, 0] = 0.0
+            out[i, 1] = 0.0
+
+
+@njit(cache=True)
+def _arrived(pos, dest, n, dkind, dparam, dradius):
+    out = np.zeros(n, np.bool_)
+    for i in range(n):
+        d = dest[i]
+        k = dkind[d]
+        if k == 2:
+            continue
+        qx, qy = _nearest_in_dest(pos[i, 0], pos[i, 1], k, dparam[d])
+        if (qx - pos[i, 0]) ** 2 + (qy - pos[i, 1]) ** 2 <= dradius[d] ** 2:
+            out[i] = True
+    return out
