@@ -90,7 +90,10 @@ class Simulation:
         self.robots_vel = np.zeros((0, 2))
         self.robots_radius = np.zeros(0)
         self.robot_V0 = self.params.V0
-        self.extra_forces = []   # callables (sim, acc) adding e.g. the trail force
+        #: callables (sim, acc) that add accelerations, e.g. the trail force -grad V_tr
+        self.extra_forces = []
+        #: callables (sim) run after each step, e.g. the trail production Q_a (prod)
+        self.post_step = []
         self.removed_log: list[np.ndarray] = []  # ids removed since last drained
         self._obstacles = [np.asarray(o, float).reshape(-1, 2) for o in obstacles]
         self._walls = [np.asarray(w, float).reshape(-1, 2) for w in walls]
@@ -377,6 +380,8 @@ class Simulation:
             self._arrivals()
         self.time += p.dt
         self.steps += 1
+        for hook in self.post_step:
+            hook(self)
 
     def _arrivals(self) -> None:
         st = self.state
@@ -509,3 +514,93 @@ def _arrived(pos, dest, n, dkind, dparam, dradius):
         if (qx - pos[i, 0]) ** 2 + (qy - pos[i, 1]) ** 2 <= dradius[d] ** 2:
             out[i] = True
     return out
+
+
+# --------------------------------------------------------------------------- flows
+class FlowScheduler:
+    """When each flow of a scenario injects walkers: an initial crowd, then arrivals at
+    ``rate`` per second between ``start`` and ``stop``, Poisson (exponential gaps) or
+    regular. Seeded, shared by the headless runner and the ROS scenario node, so both
+    produce the same schedule for the same seed."""
+
+    def __init__(self, flows, seed: int):
+        self.flows = list(flows)
+        self.rng = np.random.default_rng([int(seed), 7919])
+        self.next_t = []
+        for f in self.flows:
+            self.next_t.append(self._first(f))
+
+    def _gap(self, f) -> float:
+        if f.rate <= 0:
+            return math.inf
+        if f.process == "regular":
+            return 1.0 / f.rate
+        return float(self.rng.exponential(1.0 / f.rate))
+
+    def _first(self, f) -> float:
+        if f.rate <= 0:
+            return math.inf
+        return float(f.start) + (self._gap(f) if f.process == "poisson" else 0.0)
+
+    def initial(self):
+        """[(flow index, count)] of the initial crowd."""
+        return [(i, int(f.initial)) for i, f in enumerate(self.flows) if f.initial > 0]
+
+    def due(self, t: float):
+        """[(flow index, count)] of arrivals with times <= t since the last call."""
+        out = []
+        for i, f in enumerate(self.flows):
+            k = 0
+            while self.next_t[i] <= t and (f.stop is None or self.next_t[i] <= f.stop):
+                k += 1
+                self.next_t[i] += self._gap(f)
+            if k:
+                out.append((i, k))
+        return out
+
+
+class ScenarioRun:
+    """A scenario turned into a Simulation with its destinations, routes and schedule.
+
+    ``inject(i, k)`` places k walkers of flow i in its source area (walkable points, at
+    least 0.4 m apart where space allows); ``advance(seconds)`` steps the physics and
+    injects scheduled arrivals. The ROS scenario node does the same through services.
+    """
+
+    def __init__(self, scenario, seed: int | None = None, parallel: bool = True):
+        self.scenario = scenario
+        w = scenario.world
+        self.seed = scenario.seed if seed is None else int(seed)
+        self.sim = Simulation(w.bounds, walls=w.walls, obstacles=w.obstacles,
+                              occupancy=w.map, periodic_x=w.periodic_x,
+                              params=scenario.social_force, seed=self.seed,
+                              parallel=parallel)
+        self.flow_routes = []
+        for f in scenario.flows:
+            if f.direction is not None:
+                dests = [self.sim.add_destination(direction=f.direction)]
+            else:
+                dests = [self.sim.add_destination(area=g, radius=f.goal_radius)
+                         for g in f.goals]
+            on = f.on_arrival if f.on_arrival in ("remove", "loop", "stop") else "remove"
+            self.flow_routes.append(self.sim.add_route(dests, on))
+        self.schedule = FlowScheduler(scenario.flows, self.seed)
+        self.refused = 0
+        for i, k in self.schedule.initial():
+            self.inject(i, k)
+
+    def inject(self, i: int, k: int) -> np.ndarray:
+        f = self.scenario.flows[i]
+        xy = self.sim.sample_positions(f.source, k, min_spacing=0.4 if k <= 500 else 0.0)
+        self.refused += k - len(xy)
+        sp = f.speed or {}
+        v0 = self.sim.sample_speeds(len(xy), sp.get("mean"), sp.get("std"), sp.get("min"),
+                                    sp.get("max"))
+        return self.sim.add_walkers(xy, self.flow_routes[i], flow=i, v0=v0)
+
+    def advance(self, seconds: float) -> None:
+        steps = int(round(seconds / self.sim.params.dt))
+        for _ in range(steps):
+            self.sim.step(1)
+            for i, k in self.schedule.due(self.sim.time):
+                self.inject(i, k)
