@@ -1,0 +1,724 @@
+"""Scenario files: the YAML schema, its loader and its validation.
+
+A scenario says what world the walkers live in, which model moves them with which
+parameters, and where crowds come from and go to. ``load_scenario(path)`` reads one,
+checks every field and returns plain dataclasses (``Scenario``, ``World``, ``Flow``).
+Anything wrong raises ``ScenarioError`` whose text is one line,
+
+    <file>: <field.path>: expected <what>, got <what was there>
+
+e.g. ``config/bad.yaml: flows[1].rate: expected a number >= 0, got -2``. Field paths use
+dots and [i] indices. No traceback reaches the user of ``ped-sim check``.
+
+Format (every key except ``world`` and ``flows`` is optional; defaults in brackets)::
+
+    name: corridor            # [file name without .yaml]
+    description: text         # ['']
+    seed: 1                   # [0] integer >= 0, seeds the one RNG of a run
+    duration: 120             # [60] simulated seconds, > 0
+    model: social_force       # [social_force] or active_walker (lattice model; then
+                              #   world and flows are optional and `lattice:` is used)
+    world:
+      bounds: [0, 0, 50, 10]  # xmin, ymin, xmax, ymax; optional with a map (its extent)
+      periodic_x: false       # [false] x wraps around (bounds' x extent is the period)
+      walls:                  # [[]] open polylines, each >= 2 points; zero thickness
+        - [[0, 0], [50, 0]]
+        - [[0, 10], [50, 10]]
+      obstacles:              # [[]] closed simple polygons, each >= 3 vertices
+        - [[20, 4], [22, 4], [22, 6], [20, 6]]
+      map: maps/room.yaml     # [none] Nav2 map_server YAML, relative to this file;
+                              #   walls/obstacles and a map may be combined
+    social_force:             # overrides of core.params.SocialForceParams fields
+      step_time: 0.4
+    trail: {enabled: true, q: 5, T: 200}   # overrides of core.params.TrailParams
+    lattice: {}               # free mapping, validated by the lattice model
+    flows:                    # social_force: at least one
+      - name: east            # [flow<i>] unique
+        source: {rect: [1, 1, 5, 9]}        # where walkers appear (an area, below)
+        goals: [{rect: [45, 0.5, 49.5, 9.5]}]  # visited in order ...
+        # direction: [1, 0]   # ... or, instead of goals, walk this way for ever
+        on_arrival: remove    # [remove] after the last goal: remove | loop (back to
+                              #   goals[0]) | next (keep the last goal: stay there).
+                              #   Before the last goal a walker always takes the next.
+        initial: 20           # [0] walkers placed uniformly in the source at t = 0
+        rate: 0.5             # [0] walkers per second entering through the source
+        process: poisson      # [poisson] or regular (one every 1/rate s)
+        start: 0              # [0] s, first arrival time of the rate process
+        stop: null            # [null = until the end] s, last arrival time
+        speed: {mean: 1.34, std: 0.26, min: 0.5, max: 2.2}  # [social_force speed_*]
+        goal_radius: 0.5      # [0.5] m, arrival when this close to the goal area
+    ros: {publish_rate: 20, trail_rate: 2, frame_id: map}   # free, for the ROS nodes
+    metrics: {}               # free, for the experiments
+
+Areas: ``{rect: [x0, y0, x1, y1]}``, ``{circle: [x, y, r]}``, ``{point: [x, y]}``,
+``{polygon: [[x, y], ...]}`` (see ``core.geometry.Area``). A flow needs initial > 0 or
+rate > 0. Sources and goals must lie inside the world bounds and contain walkable space
+(not entirely inside an obstacle or on blocked map cells; a point not on a wall); a
+flow's first goal must differ from its source. Initial walkers are placed uniformly in
+the source area (blocked places are the spawner's to reject).
+
+Full description with examples: docs/scenario_format.md.
+"""
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from ped_sim_ros.core.geometry import (
+    Area, MapError, OccupancyMap, SpecError, is_number, kind_of, load_nav2_map,
+    nearest_on_segments, parse_numbers, parse_points, point_in_polygon, polygon_segments,
+    polyline_segments, show,
+)
+from ped_sim_ros.core.params import SocialForceParams, TrailParams
+
+MODELS = ("social_force", "active_walker")
+ON_ARRIVAL = ("remove", "next", "loop")
+PROCESSES = ("poisson", "regular")
+TOP_KEYS = ("name", "description", "seed", "duration", "model", "world", "social_force",
+            "trail", "lattice", "flows", "ros", "metrics")
+WORLD_KEYS = ("bounds", "periodic_x", "walls", "obstacles", "map")
+FLOW_KEYS = ("name", "source", "goals", "direction", "on_arrival", "initial", "rate",
+             "process", "start", "stop", "speed", "goal_radius")
+SPEED_KEYS = ("mean", "std", "min", "max")
+DEFAULT_DURATION = 60.0
+DEFAULT_GOAL_RADIUS = 0.5
+#: A point source or goal closer than this to a wall is "on the wall" [P]: 1 cm, far
+#: below any walker spacing, only catches points placed on the line itself.
+ON_WALL = 0.01
+
+
+class ScenarioError(Exception):
+    """A scenario that cannot be used. ``str`` is one line:
+    ``<file>: <field.path>: <expected ...>, got <...>``."""
+
+    def __init__(self, source: str, path: str, message: str):
+        self.source = str(source)
+        self.path = path
+        self.message = message
+        super().__init__(f"{self.source}: {path}: {message}" if path
+                         else f"{self.source}: {message}")
+
+
+# --------------------------------------------------------------------------- data
+@dataclass
+class World:
+    """Where walkers walk. ``walls``: open polylines (k, 2); ``obstacles``: closed
+    polygons (k, 2); ``map``: a Nav2 occupancy grid or None. Bounds are not walls."""
+
+    bounds: tuple
+    walls: list = field(default_factory=list)
+    obstacles: list = field(default_factory=list)
+    map: OccupancyMap | None = None
+    periodic_x: bool = False
+    map_file: str | None = None   # the map path as written in the scenario
+
+    @property
+    def size(self) -> tuple[float, float]:
+        x0, y0, x1, y1 = self.bounds
+        return (x1 - x0, y1 - y0)
+
+    def segments(self) -> np.ndarray:
+        """All wall and obstacle segments (M, 4) as rows x0, y0, x1, y1 (map cells not
+        included: the core outlines ``map.occupied_mask()`` itself)."""
+        return self.segments_with_objects()[0]
+
+    def segments_with_objects(self) -> tuple[np.ndarray, np.ndarray]:
+        """(segments (M, 4), object (M,)): object i < len(walls) is walls[i], then
+        obstacles[i - len(walls)]."""
+        parts = [polyline_segments(w) for w in self.walls]
+        parts += [polygon_segments(o) for o in self.obstacles]
+        if not parts:
+            return np.zeros((0, 4)), np.zeros(0, dtype=np.int64)
+        obj = np.concatenate([np.full(len(p), i, dtype=np.int64) for i, p in enumerate(parts)])
+        return np.concatenate(parts).reshape(-1, 4), obj
+
+    def in_bounds(self, points) -> np.ndarray:
+        p = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+        x0, y0, x1, y1 = self.bounds
+        return (p[:, 0] >= x0) & (p[:, 0] <= x1) & (p[:, 1] >= y0) & (p[:, 1] <= y1)
+
+    def blocked(self, points, clearance: float = 0.0) -> np.ndarray:
+        """bool (N,): outside the bounds, inside an obstacle, on a blocked map cell
+        (occupied or unknown), or closer than ``clearance`` to a wall or obstacle edge.
+        Spawners use it to reject sampled positions."""
+        p = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+        out = ~self.in_bounds(p)
+        for poly in self.obstacles:
+            out |= point_in_polygon(p, poly)
+        if self.map is not None:
+            out |= self.map.blocked_at(p)
+        if clearance > 0:
+            segs = self.segments()
+            if len(segs):
+                _, d, _ = nearest_on_segments(p, segs)
+                out |= d < clearance
+        return out
+
+    def occupancy(self, resolution: float | None = None) -> OccupancyMap:
+        """One grid of all borders over the bounds (walls, obstacles, map), e.g. for a
+        ROS ``map`` topic. Resolution: the map's, else 0.05 m."""
+        res = resolution or (self.map.resolution if self.map is not None else 0.05)
+        return OccupancyMap.from_geometry(self.bounds, res, self.segments(),
+                                          self.obstacles, base=self.map)
+
+
+@dataclass
+class Flow:
+    """A stream of walkers from ``source`` through ``goals`` (or along ``direction``)."""
+
+    name: str
+    source: Area
+    goals: list = field(default_factory=list)
+    direction: tuple | None = None
+    on_arrival: str = "remove"
+    initial: int = 0
+    rate: float = 0.0
+    process: str = "poisson"
+    start: float = 0.0
+    stop: float | None = None
+    speed: dict = field(default_factory=dict)
+    goal_radius: float = DEFAULT_GOAL_RADIUS
+
+    def expected_count(self, duration: float) -> float:
+        """Walkers this flow brings in over a run of ``duration`` s (mean)."""
+        end = duration if self.stop is None else min(self.stop, duration)
+        return self.initial + self.rate * max(0.0, end - self.start)
+
+
+@dataclass
+class Scenario:
+    path: str | None
+    name: str
+    description: str
+    seed: int
+    duration: float
+    model: str
+    world: World | None
+    social_force: SocialForceParams
+    trail: TrailParams
+    flows: list
+    lattice: dict
+    ros: dict
+    metrics: dict
+
+    def summary(self) -> str:
+        return summary(self)
+
+
+# --------------------------------------------------------------------------- checks
+class _Checker:
+    """Validation helpers that know the file name; each failure is a ScenarioError."""
+
+    def __init__(self, source: str):
+        self.source = source
+
+    def fail(self, path: str, expected: str, got: str):
+        raise ScenarioError(self.source, path, f"{expected}, got {got}")
+
+    def mapping(self, value, path: str, allowed=None, required=()) -> dict:
+        if value is None:
+            value = {}
+        if not isinstance(value, dict):
+            self.fail(path or "(top level)", "expected a mapping of keys",
+                      f"{kind_of(value)} {show(value)}")
+        if allowed is not None:
+            for k in value:
+                if k not in allowed:
+                    hint = difflib.get_close_matches(str(k), allowed, n=1)
+                    hint = f" (did you mean {hint[0]!r}?)" if hint else ""
+                    self.fail(_join(path, str(k)), f"expected one of the keys "
+                              f"{', '.join(allowed)}", f"unknown key {show(k)}{hint}")
+        for k in required:
+            if k not in value:
+                self.fail(_join(path, k), "expected a value (required)", "nothing")
+        return value
+
+    def number(self, value, path: str, lo=None, lo_open=False, hi=None) -> float:
+        bound = ""
+        if lo is not None:
+            bound = f" {'>' if lo_open else '>='} {_fmt(lo)}"
+        if hi is not None:
+            bound += f"{' and' if bound else ''} <= {_fmt(hi)}"
+        expected = f"expected a number{bound}"
+        if not is_number(value):
+            self.fail(path, expected, f"{kind_of(value)} {show(value)}")
+        v = float(value)
+        if not math.isfinite(v):
+            self.fail(path, expected.replace("a number", "a finite number"), show(v))
+        if lo is not None and (v < lo or (lo_open and v == lo)):
+            self.fail(path, expected, show(value))
+        if hi is not None and v > hi:
+            self.fail(path, expected, show(value))
+        return v
+
+    def integer(self, value, path: str, lo: int = 0) -> int:
+        ok = isinstance(value, (int, np.integer)) and not isinstance(value, bool)
+        if isinstance(value, float) and math.isfinite(value) and value == int(value):
+            ok = True
+        if not ok:
+            self.fail(path, f"expected an integer >= {lo}", f"{kind_of(value)} {show(value)}")
+        if int(value) < lo:
+            self.fail(path, f"expected an integer >= {lo}", show(value))
+        return int(value)
+
+    def boolean(self, value, path: str) -> bool:
+        if not isinstance(value, bool):
+            self.fail(path, "expected true or false", f"{kind_of(value)} {show(value)}")
+        return value
+
+    def string(self, value, path: str, choices=None) -> str:
+        if choices is not None:
+            if not isinstance(value, str) or value not in choices:
+                self.fail(path, f"expected one of {', '.join(choices)}", show(value))
+            return value
+        if not isinstance(value, str):
+            self.fail(path, "expected a string", f"{kind_of(value)} {show(value)}")
+        return value
+
+    def spec(self, base: str, err: SpecError):
+        """Re-raise a geometry SpecError under the field path ``base``."""
+        raise ScenarioError(self.source, _join(base, err.field),
+                            f"{err.expected}, got {err.got}") from None
+
+
+def _join(path: str, key: str) -> str:
+    if not key:
+        return path
+    if not path:
+        return key
+    return f"{path}{key}" if key.startswith("[") else f"{path}.{key}"
+
+
+def _fmt(x: float) -> str:
+    return str(int(x)) if float(x) == int(x) else repr(float(x))
+
+
+# --------------------------------------------------------------------------- loading
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """SafeLoader that refuses a key given twice in one mapping (PyYAML keeps the last
+    silently, which hides typos)."""
+
+
+def _construct_mapping(loader, node, deep=False):
+    loader.flatten_mapping(node)
+    seen = {}
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node, deep=True)
+        try:
+            hash(key)
+        except TypeError:
+            continue  # the base constructor reports unhashable keys itself
+        if key in seen:
+            raise _DuplicateKey(key, key_node.start_mark.line + 1, seen[key])
+        seen[key] = key_node.start_mark.line + 1
+    return yaml.SafeLoader.construct_mapping(loader, node, deep=deep)
+
+
+class _DuplicateKey(Exception):
+    def __init__(self, key, line, first):
+        self.key, self.line, self.first = key, line, first
+
+
+_UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG,
+                                 _construct_mapping)
+
+
+def parse_yaml(text: str, source: str):
+    """YAML text -> Python data; parse errors become a ScenarioError with the line."""
+    try:
+        return yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 (a SafeLoader)
+    except _DuplicateKey as e:
+        raise ScenarioError(source, f"line {e.line}", f"expected each key once per mapping, "
+                            f"got {show(e.key)} again (first on line {e.first})") from None
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None) or getattr(e, "context_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "(YAML)"
+        problem = getattr(e, "problem", None) or str(e).splitlines()[0]
+        raise ScenarioError(source, where, f"expected valid YAML, got a syntax error: "
+                            f"{' '.join(str(problem).split())}") from None
+
+
+def load_scenario(path) -> Scenario:
+    """Read and validate a scenario file. ``path`` may also be the name of a bundled
+    scenario (``lanes``, ``door``, ...) when no such file exists."""
+    p = Path(path)
+    if not p.is_file():
+        name = str(path)
+        if os.sep not in name and "/" not in name:
+            try:
+                p = Path(bundled(name))
+            except FileNotFoundError:
+                pass
+        if not p.is_file():
+            known = ", ".join(list_bundled()) or "none found"
+            raise ScenarioError(str(path), "", f"expected an existing scenario file (or a "
+                                f"bundled name: {known}), got no such file")
+    source = str(path) if Path(path).is_file() else str(p)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as e:
+        raise ScenarioError(source, "", f"expected a readable UTF-8 text file, got "
+                            f"{type(e).__name__}: {e}") from None
+    data = parse_yaml(text, source)
+    if data is None:
+        raise ScenarioError(source, "(top level)", "expected a mapping of scenario keys "
+                            f"({', '.join(TOP_KEYS)}), got an empty document")
+    return scenario_from_dict(data, source=source, base_dir=p.parent, path=str(p))
+
+
+def scenario_from_dict(data, source: str = "<dict>", base_dir=None,
+                       path: str | None = None) -> Scenario:
+    """Validate a scenario given as Python data (e.g. from a ROS parameter or a test).
+    ``base_dir`` resolves a relative ``world.map`` (default: the current directory)."""
+    c = _Checker(source)
+    d = c.mapping(data, "", TOP_KEYS)
+    model = c.string(d.get("model", "social_force"), "model", MODELS)
+    default_name = Path(path).stem if path else "scenario"
+    name = c.string(d.get("name", default_name), "name")
+    description = c.string(d.get("description", "") or "", "description")
+    seed = c.integer(d.get("seed", 0), "seed", 0)
+    duration = c.number(d.get("duration", DEFAULT_DURATION), "duration", 0.0, lo_open=True)
+
+    social_force = _params(c, d.get("social_force"), "social_force", SocialForceParams)
+    trail_sec = c.mapping(d.get("trail"), "trail",
+                          [f.name for f in dataclasses.fields(TrailParams)])
+    if "enabled" in trail_sec:
+        c.boolean(trail_sec["enabled"], "trail.enabled")
+    trail = _params(c, trail_sec, "trail", TrailParams)
+    lattice = c.mapping(d.get("lattice"), "lattice")
+    ros = c.mapping(d.get("ros"), "ros")
+    metrics = c.mapping(d.get("metrics"), "metrics")
+
+    flows_raw = d.get("flows")
+    world = None
+    if "world" in d or model == "social_force":
+        if "world" not in d:
+            c.fail("world", "expected a value (required for model social_force)", "nothing")
+        world = _world(c, d["world"], Path(base_dir) if base_dir is not None else Path.cwd())
+    flows: list[Flow] = []
+    if model == "social_force" or flows_raw is not None:
+        if flows_raw is None:
+            c.fail("flows", "expected a list of at least one flow (required for model "
+                   "social_force)", "nothing")
+        if not isinstance(flows_raw, list):
+            c.fail("flows", "expected a list of flows", f"{kind_of(flows_raw)} {show(flows_raw)}")
+        if model == "social_force" and not flows_raw:
+            c.fail("flows", "expected a list of at least one flow", "an empty list")
+        if flows_raw and world is None:
+            c.fail("world", "expected a value (flows need a world)", "nothing")
+        names: dict[str, int] = {}
+        for i, fr in enumerate(flows_raw):
+            f = _flow(c, fr, f"flows[{i}]", i, world, social_force)
+            if f.name in names:
+                c.fail(f"flows[{i}].name", "expected a unique flow name",
+                       f"{f.name!r} again (also flows[{names[f.name]}])")
+            names[f.name] = i
+            flows.append(f)
+    return Scenario(path=path, name=name, description=description, seed=seed,
+                    duration=duration, model=model, world=world, social_force=social_force,
+                    trail=trail, flows=flows, lattice=dict(lattice), ros=dict(ros),
+                    metrics=dict(metrics))
+
+
+def _params(c: _Checker, section, path: str, cls):
+    """Construct a params dataclass from overrides; its ValueError gets a field path."""
+    names = [f.name for f in dataclasses.fields(cls)]
+    sec = c.mapping(section, path, names)
+    try:
+        return cls(**sec)
+    except ValueError as e:
+        msg = str(e)
+        head, _, rest = msg.partition(": ")
+        if head in names and rest:
+            raise ScenarioError(c.source, f"{path}.{head}", rest) from None
+        raise ScenarioError(c.source, path, msg) from None
+
+
+def _world(c: _Checker, raw, base_dir: Path) -> World:
+    w = c.mapping(raw, "world", WORLD_KEYS)
+    grid = None
+    map_file = None
+    if w.get("map") is not None:
+        map_file = c.string(w["map"], "world.map")
+        mp = Path(os.path.expanduser(map_file))
+        mp = mp if mp.is_absolute() else base_dir / mp
+        if not mp.is_file():
+            c.fail("world.map", "expected an existing Nav2 map YAML file (relative to the "
+                   "scenario file)", f"{map_file!r} (no such file {mp})")
+        try:
+            grid = load_nav2_map(mp)
+        except MapError as e:
+            raise ScenarioError(c.source, "world.map", f"map file {e}") from None
+    if "bounds" in w and w["bounds"] is not None:
+        try:
+            bounds = tuple(parse_numbers(w["bounds"], 4, "", "[xmin, ymin, xmax, ymax]"))
+        except SpecError as e:
+            c.spec("world.bounds", e)
+        if not (bounds[0] < bounds[2] and bounds[1] < bounds[3]):
+            c.fail("world.bounds", "expected [xmin, ymin, xmax, ymax] with xmin < xmax and "
+                   "ymin < ymax", show(w["bounds"]))
+    elif grid is not None:
+        bounds = grid.bounds()
+    else:
+        c.fail("world.bounds", "expected [xmin, ymin, xmax, ymax] (required unless "
+               "world.map gives the extent)", "nothing")
+    periodic = c.boolean(w.get("periodic_x", False), "world.periodic_x")
+
+    walls = []
+    walls_raw = w.get("walls") or []
+    if not isinstance(walls_raw, list):
+        c.fail("world.walls", "expected a list of polylines [[x, y], ...]",
+               f"{kind_of(walls_raw)} {show(walls_raw)}")
+    for i, line in enumerate(walls_raw):
+        try:
+            walls.append(parse_points(line, "", 2, "a polyline of at least 2 points "
+                                      "[[x, y], ...]"))
+        except SpecError as e:
+            c.spec(f"world.walls[{i}]", e)
+    obstacles = []
+    obs_raw = w.get("obstacles") or []
+    if not isinstance(obs_raw, list):
+        c.fail("world.obstacles", "expected a list of polygons [[x, y], ...]",
+               f"{kind_of(obs_raw)} {show(obs_raw)}")
+    for i, poly in enumerate(obs_raw):
+        try:
+            area = Area("polygon", poly)
+        except SpecError as e:
+            e.field = e.field[len("polygon"):] if e.field.startswith("polygon") else e.field
+            c.spec(f"world.obstacles[{i}]", e)
+        obstacles.append(area.vertices)
+    return World(bounds=bounds, walls=walls, obstacles=obstacles, map=grid,
+                 periodic_x=periodic, map_file=map_file)
+
+
+def _area(c: _Checker, raw, path: str) -> Area:
+    try:
+        return Area.from_spec(raw)
+    except SpecError as e:
+        c.spec(path, e)
+
+
+def _check_place(c: _Checker, world: World, area: Area, path: str) -> None:
+    """A source or goal must lie in the bounds and have walkable space."""
+    x0, y0, x1, y1 = world.bounds
+    bx0, by0, bx1, by1 = area.bbox
+    tol = 1e-9 * max(1.0, abs(x0), abs(x1), abs(y0), abs(y1))
+    if bx0 < x0 - tol or by0 < y0 - tol or bx1 > x1 + tol or by1 > y1 + tol:
+        c.fail(path, f"expected an area inside the world bounds {show(list(world.bounds))}",
+               f"{show(area.to_dict())} reaching {show([bx0, by0, bx1, by1])}")
+    probe = _probe_points(area)
+    if area.kind == "point" and len(world.walls):
+        wall_segs = np.concatenate([polyline_segments(wl) for wl in world.walls])
+        _, d, k = nearest_on_segments(probe, wall_segs)
+        if d[0] < ON_WALL:
+            owner = np.concatenate([np.full(len(polyline_segments(wl)), i)
+                                    for i, wl in enumerate(world.walls)])[k[0]]
+            c.fail(path, "expected a point off the walls", f"{show(area.to_dict())} on "
+                   f"world.walls[{owner}]")
+    for i, poly in enumerate(world.obstacles):
+        if point_in_polygon(probe, poly).all():
+            c.fail(path, "expected an area with walkable space", f"{show(area.to_dict())} "
+                   f"inside world.obstacles[{i}]")
+    if world.map is not None:
+        if world.map.blocked_at(probe).all():
+            c.fail(path, "expected an area with walkable space", f"{show(area.to_dict())} on "
+                   f"occupied or unknown cells of the map {world.map_file}")
+    if world.blocked(probe).all():
+        c.fail(path, "expected an area with walkable space", f"{show(area.to_dict())} "
+               "covered by obstacles and blocked map cells")
+
+
+def _probe_points(area: Area, n: int = 21) -> np.ndarray:
+    """Deterministic points covering the area (a grid over its bbox, kept inside)."""
+    if area.kind == "point":
+        return np.array([area.coords], dtype=np.float64)
+    x0, y0, x1, y1 = area.bbox
+    gx, gy = np.meshgrid(np.linspace(x0, x1, n), np.linspace(y0, y1, n))
+    pts = np.stack([gx.ravel(), gy.ravel()], 1)
+    pts = np.concatenate([pts[area.contains(pts)], area.center[None, :]])
+    return pts[area.contains(pts)]
+
+
+def _flow(c: _Checker, raw, path: str, index: int, world: World,
+          sf: SocialForceParams) -> Flow:
+    f = c.mapping(raw, path, FLOW_KEYS, required=("source",))
+    name = c.string(f.get("name", f"flow{index}"), f"{path}.name")
+    source = _area(c, f["source"], f"{path}.source")
+    _check_place(c, world, source, f"{path}.source")
+
+    has_goals = f.get("goals") is not None
+    has_dir = f.get("direction") is not None
+    if has_goals == has_dir:
+        c.fail(path, "expected exactly one of goals (a list of areas) or direction [dx, dy]",
+               "both" if has_goals else "neither")
+    goals: list[Area] = []
+    direction = None
+    if has_goals:
+        g = f["goals"]
+        if isinstance(g, dict):
+            c.fail(f"{path}.goals", "expected a list of areas, e.g. [{rect: [...]}]",
+                   f"a single mapping {show(g)} (put it in [ ])")
+        if not isinstance(g, list) or not g:
+            c.fail(f"{path}.goals", "expected a non-empty list of areas",
+                   f"{kind_of(g)} {show(g)}")
+        for k, graw in enumerate(g):
+            gp = f"{path}.goals[{k}]"
+            goal = _area(c, graw, gp)
+            _check_place(c, world, goal, gp)
+            prev = source if k == 0 else goals[-1]
+            if goal == prev:
+                c.fail(gp, f"expected a goal different from the {'source' if k == 0 else 'previous goal'}",
+                       f"the same area {show(goal.to_dict())}")
+            goals.append(goal)
+    else:
+        try:
+            dx, dy = parse_numbers(f["direction"], 2, "", "[dx, dy]")
+        except SpecError as e:
+            c.spec(f"{path}.direction", e)
+        norm = math.hypot(dx, dy)
+        if norm == 0:
+            c.fail(f"{path}.direction", "expected a non-zero vector [dx, dy]",
+                   show(f["direction"]))
+        direction = (dx / norm, dy / norm)
+
+    on_arrival = c.string(f.get("on_arrival", "remove"), f"{path}.on_arrival", ON_ARRIVAL)
+    initial = c.integer(f.get("initial", 0), f"{path}.initial", 0)
+    rate = c.number(f.get("rate", 0.0), f"{path}.rate", 0.0)
+    if initial == 0 and rate == 0:
+        c.fail(path, "expected initial > 0 or rate > 0 (a flow that brings walkers)",
+               "initial 0 and rate 0")
+    process = c.string(f.get("process", "poisson"), f"{path}.process", PROCESSES)
+    start = c.number(f.get("start", 0.0), f"{path}.start", 0.0)
+    stop = f.get("stop")
+    if stop is not None:
+        stop = c.number(stop, f"{path}.stop", start)
+    speed = _speed(c, f.get("speed"), f"{path}.speed", sf)
+    goal_radius = c.number(f.get("goal_radius", DEFAULT_GOAL_RADIUS), f"{path}.goal_radius",
+                           0.0)
+    return Flow(name=name, source=source, goals=goals, direction=direction,
+                on_arrival=on_arrival, initial=initial, rate=rate, process=process,
+                start=start, stop=stop, speed=speed, goal_radius=goal_radius)
+
+
+def _speed(c: _Checker, raw, path: str, sf: SocialForceParams) -> dict:
+    s = c.mapping(raw, path, SPEED_KEYS)
+    out = {}
+    for k in SPEED_KEYS:
+        if k in s:
+            out[k] = c.number(s[k], f"{path}.{k}", 0.0, lo_open=(k in ("mean", "max")), hi=10.0)
+    lo = out.get("min", sf.speed_min)
+    hi = out.get("max", sf.speed_max)
+    if lo > hi:
+        c.fail(f"{path}.min" if "min" in out else f"{path}.max",
+               f"expected speed min <= max ({_fmt(lo)} > {_fmt(hi)})",
+               f"min {_fmt(lo)}, max {_fmt(hi)}")
+    return out
+
+
+# --------------------------------------------------------------------------- summary
+def _fmt_area(a: Area) -> str:
+    return show(a.to_dict(), 80)
+
+
+def summary(s: Scenario) -> str:
+    """Human-readable account of a scenario (``ped-sim check``)."""
+    lines = [f"scenario {s.name!r}" + (f" ({s.path})" if s.path else "")]
+    if s.description:
+        lines.append(f"  {' '.join(s.description.split())}")
+    lines.append(f"model {s.model}, duration {_fmt(s.duration)} s, seed {s.seed}")
+    w = s.world
+    if w is not None:
+        wx, wy = w.size
+        segs = w.segments()
+        lines.append(f"world {_fmt(wx)} x {_fmt(wy)} m, bounds {show(list(w.bounds))}"
+                     f"{', periodic in x' if w.periodic_x else ''}")
+        lines.append(f"  {len(w.walls)} wall polyline(s), {len(w.obstacles)} obstacle(s), "
+                     f"{len(segs)} border segment(s)")
+        if w.map is not None:
+            m = w.map
+            blocked = 100.0 * m.occupied_mask().mean()
+            lines.append(f"  map {w.map_file}: {m.width} x {m.height} cells at "
+                         f"{_fmt(m.resolution)} m, origin {show(list(m.origin[:2]))}, "
+                         f"{blocked:.1f} % blocked (occupied or unknown)")
+    total = 0.0
+    if s.flows:
+        lines.append(f"flows ({len(s.flows)}):")
+    for f in s.flows:
+        n = f.expected_count(s.duration)
+        total += n
+        if f.goals:
+            route = " -> ".join(_fmt_area(g) for g in f.goals)
+            route = f"goals {route}, then {'loop' if f.on_arrival == 'loop' else f.on_arrival}"
+        else:
+            route = f"direction {show(list(np.round(f.direction, 3)))}"
+        stop = "the end" if f.stop is None else f"{_fmt(f.stop)} s"
+        inflow = (f"{_fmt(f.rate)}/s {f.process} from {_fmt(f.start)} s to {stop}"
+                  if f.rate > 0 else "no inflow")
+        speed = ", ".join(f"{k} {_fmt(v)}" for k, v in f.speed.items()) or "defaults"
+        lines.append(f"  {f.name}: source {_fmt_area(f.source)}; {route}")
+        lines.append(f"    initial {f.initial}, {inflow}; ~{n:.0f} walkers in total; "
+                     f"speed {speed}; goal radius {_fmt(f.goal_radius)} m")
+    if s.flows:
+        lines.append(f"walkers over the run: ~{total:.0f}")
+    for label, params in (("social_force", s.social_force), ("trail", s.trail)):
+        default = type(params)()
+        diff = [f"{f.name} {getattr(params, f.name)!r} (default {getattr(default, f.name)!r})"
+                for f in dataclasses.fields(params)
+                if getattr(params, f.name) != getattr(default, f.name)]
+        lines.append(f"{label}: " + ("; ".join(diff) if diff else "defaults"))
+    for label in ("lattice", "ros", "metrics"):
+        v = getattr(s, label)
+        if v:
+            lines.append(f"{label}: {show(v, 200)}")
+    return "\n".join(lines)
+
+
+# --------------------------------------------------------------------------- bundled
+def _config_dirs() -> list[Path]:
+    """Where bundled scenarios live: the source tree's config/ (a checkout or an
+    editable install: the files you edit), the ament share directory (colcon or pip
+    install), and <prefix>/share/ped_sim_ros/config (pip's data_files)."""
+    dirs = []
+    repo = Path(__file__).resolve().parents[2] / "config"
+    if repo.is_dir():
+        dirs.append(repo)
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        dirs.append(Path(get_package_share_directory("ped_sim_ros")) / "config")
+    except Exception:  # not installed with ament, or AMENT_PREFIX_PATH unset
+        pass
+    import sys
+    dirs.append(Path(sys.prefix) / "share" / "ped_sim_ros" / "config")
+    seen, out = set(), []
+    for d in dirs:
+        if d not in seen and d.is_dir():
+            seen.add(d)
+            out.append(d)
+    return out
+
+
+def bundled(name: str) -> str:
+    """Path of a bundled config file: ``bundled('lanes')``, ``bundled('lanes.yaml')``,
+    ``bundled('maps/room.yaml')``. FileNotFoundError lists what exists."""
+    rel = name if Path(name).suffix else f"{name}.yaml"
+    for d in _config_dirs():
+        p = d / rel
+        if p.is_file():
+            return str(p)
+    raise FileNotFoundError(f"{name}: expected a bundled scenario ({', '.join(list_bundled())}"
+                            f"), got none in {', '.join(map(str, _config_dirs())) or 'no config dir'}")
+
+
+def list_bundled() -> list[str]:
+    """Names of the bundled scenarios (config/*.yaml), sorted."""
+    names = set()
+    for d in _config_dirs():
+        names.update(p.stem for p in d.glob("*.yaml"))
+    return sorted(names)
