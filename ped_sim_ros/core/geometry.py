@@ -130,7 +130,8 @@ def parse_points(value, field: str, min_points: int, what: str) -> np.ndarray:
     """A list of [x, y] pairs (at least ``min_points``) as a float (k, 2) array."""
     if not isinstance(value, (list, tuple, np.ndarray)) or len(value) < min_points:
         n = len(value) if isinstance(value, (list, tuple, np.ndarray)) else None
-        got = f"{kind_of(value)} {show(value)}" if n is None else f"{n} points {show(value)}"
+        got = (f"{kind_of(value)} {show(value)}" if n is None
+               else f"{n} point{'' if n == 1 else 's'} {show(value)}")
         raise SpecError(field, f"expected {what}", got)
     pts = []
     for i, p in enumerate(value):
@@ -352,6 +353,11 @@ class Area:
         return {self.kind: list(self.coords)}
 
     # properties --------------------------------------------------------------------
+    @property
+    def data(self) -> tuple:
+        """Alias of ``coords`` (the numbers of the spec, as in ``to_dict``)."""
+        return self.coords
+
     @property
     def vertices(self) -> np.ndarray:
         """Outline vertices (k, 2): the polygon, the rect's corners (counter-clockwise),
