@@ -118,8 +118,8 @@ def cutoff_force_error(cutoff_b: float, V0: float, sigma: float) -> float:
 
 
 @njit(cache=True)
-def _force_on(i, pos, vel, edes, v0, tau, rlim2,
-                        cell_start, order, gx0, gy0, gcell, gnx, gny, periodic, period,
+def _forces_range(lo, hi, acc, pos, vel, edes, v0, tau, 
+                        cell_start, pk, pid, gx0, gy0, gcell, gnx, gny, periodic, period,
                         V0, sigma, step_time, b_cut, cos_phi, c,
                         segs, seg_obj, bstart, bitems, bx0, by0, bcell, bnx, bny,
                         U0, R, wall_cutoff,
@@ -128,174 +128,230 @@ def _force_on(i, pos, vel, edes, v0, tau, rlim2,
 
         f_a = (v0_a e_a - v_a)/tau_a + sum_B f_aB + sum_b w f_ab + sum_robots w f_a,robot
 
-    Pairs come from the cell list (``neighbours``); borders from the ``BorderField``
+    Pairs come from the cell lists of interaction ellipses (``pack_by_ellipse``: rows
+    [x, y, s_x, s_y, a^2] of each walker beta, listed in every cell its ellipse
+    touches, so alpha scans its own cell only); borders from the ``BorderField``
     buckets (nearest point per border object). A robot repels like a pedestrian moving
     with the robot's velocity whose ellipse is widened by the robot radius:
     b_eff = max(b - radius, 0). Writes acc[i] for i < n; each i is independent, so the
     loop runs in parallel (prange) without races.
 
-    This function computes one walker; the drivers below loop over walkers.
+    This function computes rows lo..hi-1; the drivers below split the rows.
     """
-    px = pos[i, 0]
-    py = pos[i, 1]
-    ex = edes[i, 0]
-    ey = edes[i, 1]
-    # driving term, Eq3
-    ax = (v0[i] * ex - vel[i, 0]) / tau[i]
-    ay = (v0[i] * ey - vel[i, 1]) / tau[i]
-    # pedestrians, Eq5-Eq7
-    ccx = int(math.floor((px - gx0) / gcell))
-    ccy = int(math.floor((py - gy0) / gcell))
-    ccx = min(max(ccx, 0), gnx - 1)
-    ccy = min(max(ccy, 0), gny - 1)
-    for dy in range(-1, 2):
-        cy = ccy + dy
-        if cy < 0 or cy >= gny:
-            continue
-        for dx in range(-1, 2):
-            cx = ccx + dx
-            if periodic:
-                cx = cx % gnx
-            elif cx < 0 or cx >= gnx:
+    for i in range(lo, hi):
+        px = pos[i, 0]
+        py = pos[i, 1]
+        ex = edes[i, 0]
+        ey = edes[i, 1]
+        # driving term, Eq3
+        ax = (v0[i] * ex - vel[i, 0]) / tau[i]
+        ay = (v0[i] * ey - vel[i, 1]) / tau[i]
+        # pedestrians, Eq5-Eq7
+        ccx = int(math.floor((px - gx0) / gcell))
+        ccy = int(math.floor((py - gy0) / gcell))
+        ccx = min(max(ccx, 0), gnx - 1)
+        ccy = min(max(ccy, 0), gny - 1)
+        k = ccy * gnx + ccx
+        if True:
+            if True:
+                for jj in range(cell_start[k], cell_start[k + 1]):
+                    if pid[jj] == i:
+                        continue
+                    rx = px - pk[jj, 0]
+                    ry = py - pk[jj, 1]
+                    if periodic:
+                        if rx > 0.5 * period:
+                            rx -= period
+                        elif rx < -0.5 * period:
+                            rx += period
+                    sx = pk[jj, 2]
+                    sy = pk[jj, 3]
+                    # cheap reject: b <= b_c only inside the ellipse of semi-major axis
+                    # a = sqrt(b_c^2 + s^2/4) around the centre r_b + s/2
+                    cxr = rx - 0.5 * sx
+                    cyr = ry - 0.5 * sy
+                    if cxr * cxr + cyr * cyr > pk[jj, 4]:
+                        continue
+                    b, gbx, gby = ellipse_b_grad(rx, ry, sx, sy)
+                    if b > b_cut:
+                        continue
+                    m = V0 / sigma * math.exp(-b / sigma)
+                    fx = m * gbx
+                    fy = m * gby
+                    w = view_weight(ex, ey, fx, fy, cos_phi, c)
+                    ax += w * fx
+                    ay += w * fy
+        # robots: pedestrians with the robot's velocity and a body radius
+        for r in range(rob_pos.shape[0]):
+            rx = px - rob_pos[r, 0]
+            ry = py - rob_pos[r, 1]
+            sx = rob_vel[r, 0] * step_time
+            sy = rob_vel[r, 1] * step_time
+            b, gbx, gby = ellipse_b_grad(rx, ry, sx, sy)
+            be = b - rob_radius[r]
+            if be < 0.0:
+                be = 0.0
+            if be > b_cut:
                 continue
-            k = cy * gnx + cx
-            for jj in range(cell_start[k], cell_start[k + 1]):
-                j = order[jj]
-                if j == i:
-                    continue
-                rx = px - pos[j, 0]
-                ry = py - pos[j, 1]
-                if periodic:
-                    if rx > 0.5 * period:
-                        rx -= period
-                    elif rx < -0.5 * period:
-                        rx += period
-                sx = vel[j, 0] * step_time
-                sy = vel[j, 1] * step_time
-                # cheap reject: b <= b_c needs |r| <= (sqrt(4 b_c^2 + s^2) + s) / 2
-                if rx * rx + ry * ry > rlim2[j]:
-                    continue
-                b, gbx, gby = ellipse_b_grad(rx, ry, sx, sy)
-                if b > b_cut:
-                    continue
-                m = V0 / sigma * math.exp(-b / sigma)
-                fx = m * gbx
-                fy = m * gby
-                w = view_weight(ex, ey, fx, fy, cos_phi, c)
-                ax += w * fx
-                ay += w * fy
-    # robots: pedestrians with the robot's velocity and a body radius
-    for r in range(rob_pos.shape[0]):
-        rx = px - rob_pos[r, 0]
-        ry = py - rob_pos[r, 1]
-        sx = rob_vel[r, 0] * step_time
-        sy = rob_vel[r, 1] * step_time
-        b, gbx, gby = ellipse_b_grad(rx, ry, sx, sy)
-        be = b - rob_radius[r]
-        if be < 0.0:
-            be = 0.0
-        if be > b_cut:
-            continue
-        m = V0_robot / sigma * math.exp(-be / sigma)
-        fx = m * gbx
-        fy = m * gby
-        w = view_weight(ex, ey, fx, fy, cos_phi, c)
-        ax += w * fx
-        ay += w * fy
-    # borders, Eq4: nearest point of each border object within the cutoff
-    if segs.shape[0] > 0:
-        bcx = int(math.floor((px - bx0) / bcell))
-        bcy = int(math.floor((py - by0) / bcell))
-        bcx = min(max(bcx, 0), bnx - 1)
-        bcy = min(max(bcy, 0), bny - 1)
-        k = bcy * bnx + bcx
-        cur = -1
-        best = 1e300
-        bdx = 0.0
-        bdy = 0.0
-        for jj in range(bstart[k], bstart[k + 1] + 1):
-            last = jj == bstart[k + 1]
-            o = -2 if last else seg_obj[bitems[jj]]
-            if o != cur:
-                if cur >= 0 and best <= wall_cutoff:
-                    fx, fy = border_force(bdx, bdy, U0, R)
-                    ax += fx
-                    ay += fy
-                cur = o
-                best = 1e300
-            if last:
-                break
-            s = bitems[jj]
-            x0 = segs[s, 0]
-            y0 = segs[s, 1]
-            ux = segs[s, 2] - x0
-            uy = segs[s, 3] - y0
-            l2 = ux * ux + uy * uy
-            t = 0.0
-            if l2 > 0.0:
-                t = ((px - x0) * ux + (py - y0) * uy) / l2
-                t = min(max(t, 0.0), 1.0)
-            ddx = px - (x0 + t * ux)
-            ddy = py - (y0 + t * uy)
-            d = math.sqrt(ddx * ddx + ddy * ddy)
-            if d < best:
-                best = d
-                bdx = ddx
-                bdy = ddy
-    return ax, ay
-
-
-def _drive_parallel(pos, vel, edes, v0, tau, n, rlim2,
-                    cell_start, order, gx0, gy0, gcell, gnx, gny, periodic, period,
-                    V0, sigma, step_time, b_cut, cos_phi, c,
-                    segs, seg_obj, bstart, bitems, bx0, by0, bcell, bnx, bny,
-                    U0, R, wall_cutoff, rob_pos, rob_vel, rob_radius, V0_robot, acc):
-    nchunk = 64
-    size = (n + nchunk - 1) // nchunk
-    for ch in prange(nchunk):
-        for i in range(ch * size, min(n, ch * size + size)):
-            ax, ay = _force_on(i, pos, vel, edes, v0, tau, rlim2,
-                               cell_start, order, gx0, gy0, gcell, gnx, gny,
-                               periodic, period, V0, sigma, step_time, b_cut, cos_phi,
-                               c, segs, seg_obj, bstart, bitems, bx0, by0, bcell, bnx,
-                               bny, U0, R, wall_cutoff, rob_pos, rob_vel, rob_radius,
-                               V0_robot)
-            acc[i, 0] = ax
-            acc[i, 1] = ay
-
-
-def _drive_serial(pos, vel, edes, v0, tau, n, rlim2,
-                  cell_start, order, gx0, gy0, gcell, gnx, gny, periodic, period,
-                  V0, sigma, step_time, b_cut, cos_phi, c,
-                  segs, seg_obj, bstart, bitems, bx0, by0, bcell, bnx, bny,
-                  U0, R, wall_cutoff, rob_pos, rob_vel, rob_radius, V0_robot, acc):
-    for i in range(n):
-        ax, ay = _force_on(i, pos, vel, edes, v0, tau, rlim2,
-                           cell_start, order, gx0, gy0, gcell, gnx, gny,
-                           periodic, period, V0, sigma, step_time, b_cut, cos_phi,
-                           c, segs, seg_obj, bstart, bitems, bx0, by0, bcell, bnx,
-                           bny, U0, R, wall_cutoff, rob_pos, rob_vel, rob_radius,
-                           V0_robot)
+            m = V0_robot / sigma * math.exp(-be / sigma)
+            fx = m * gbx
+            fy = m * gby
+            w = view_weight(ex, ey, fx, fy, cos_phi, c)
+            ax += w * fx
+            ay += w * fy
+        # borders, Eq4: nearest point of each border object within the cutoff
+        if segs.shape[0] > 0:
+            bcx = int(math.floor((px - bx0) / bcell))
+            bcy = int(math.floor((py - by0) / bcell))
+            bcx = min(max(bcx, 0), bnx - 1)
+            bcy = min(max(bcy, 0), bny - 1)
+            k = bcy * bnx + bcx
+            cur = -1
+            best = 1e300
+            bdx = 0.0
+            bdy = 0.0
+            for jj in range(bstart[k], bstart[k + 1] + 1):
+                last = jj == bstart[k + 1]
+                o = -2 if last else seg_obj[bitems[jj]]
+                if o != cur:
+                    if cur >= 0 and best <= wall_cutoff:
+                        fx, fy = border_force(bdx, bdy, U0, R)
+                        ax += fx
+                        ay += fy
+                    cur = o
+                    best = 1e300
+                if last:
+                    break
+                s = bitems[jj]
+                x0 = segs[s, 0]
+                y0 = segs[s, 1]
+                ux = segs[s, 2] - x0
+                uy = segs[s, 3] - y0
+                l2 = ux * ux + uy * uy
+                t = 0.0
+                if l2 > 0.0:
+                    t = ((px - x0) * ux + (py - y0) * uy) / l2
+                    t = min(max(t, 0.0), 1.0)
+                ddx = px - (x0 + t * ux)
+                ddy = py - (y0 + t * uy)
+                d = math.sqrt(ddx * ddx + ddy * ddy)
+                if d < best:
+                    best = d
+                    bdx = ddx
+                    bdy = ddy
         acc[i, 0] = ax
         acc[i, 1] = ay
 
 
-#: All cores (prange over 64 chunks of walkers) and one core, for comparison. The
+def _drive_parallel(pos, vel, edes, v0, tau, n,
+                    cell_start, pk, pid, gx0, gy0, gcell, gnx, gny, periodic, period,
+                    V0, sigma, step_time, b_cut, cos_phi, c,
+                    segs, seg_obj, bstart, bitems, bx0, by0, bcell, bnx, bny,
+                    U0, R, wall_cutoff, rob_pos, rob_vel, rob_radius, V0_robot, acc):
+    nchunk = 32
+    size = (n + nchunk - 1) // nchunk
+    for ch in prange(nchunk):
+        _forces_range(ch * size, min(n, ch * size + size), acc, pos, vel, edes, v0, tau,
+                      cell_start, pk, pid, gx0, gy0, gcell, gnx, gny, periodic, period,
+                      V0, sigma, step_time, b_cut, cos_phi, c, segs, seg_obj, bstart,
+                      bitems, bx0, by0, bcell, bnx, bny, U0, R, wall_cutoff, rob_pos,
+                      rob_vel, rob_radius, V0_robot)
+
+
+def _drive_serial(pos, vel, edes, v0, tau, n,
+                  cell_start, pk, pid, gx0, gy0, gcell, gnx, gny, periodic, period,
+                  V0, sigma, step_time, b_cut, cos_phi, c,
+                  segs, seg_obj, bstart, bitems, bx0, by0, bcell, bnx, bny,
+                  U0, R, wall_cutoff, rob_pos, rob_vel, rob_radius, V0_robot, acc):
+    _forces_range(0, n, acc, pos, vel, edes, v0, tau,
+                  cell_start, pk, pid, gx0, gy0, gcell, gnx, gny, periodic, period,
+                  V0, sigma, step_time, b_cut, cos_phi, c, segs, seg_obj, bstart,
+                  bitems, bx0, by0, bcell, bnx, bny, U0, R, wall_cutoff, rob_pos,
+                  rob_vel, rob_radius, V0_robot)
+
+
+#: All cores (prange over 32 chunks of walkers) and one core, for comparison. The
 #: per-walker work is a plain function, so the parallel transform never touches it.
 social_forces_parallel = njit(parallel=True, cache=True)(_drive_parallel)
 social_forces_serial = njit(cache=True)(_drive_serial)
 
 
+def insertion_cell(cutoff_b: float) -> float:
+    """Cell side of the interaction grid: each walker beta is listed in every cell that
+    the bounding box of its interaction ellipse {b <= b_c} touches, so a walker alpha
+    only scans its own cell. Smaller cells mean fewer false candidates but more
+    insertions (about 27 per walker at 1 m, 5.6 at 3 m); 1.5 b_c was fastest in total
+    (build + scan) at 0.5 and 2 walkers/m^2, 10,000 walkers (ms per step, bench)."""
+    return max(0.5, 1.5 * cutoff_b)
+
+
 @njit(cache=True)
-def reject_radii2(vel, n, step_time, b_cut):
-    """Per walker beta: squared centre distance beyond which b > b_c for its own step s
-    (``interaction_radius``); lets the pair loop skip most candidates before Eq7."""
-    out = np.empty(n)
-    for j in range(n):
-        s = step_time * math.sqrt(vel[j, 0] ** 2 + vel[j, 1] ** 2)
-        r = 0.5 * (math.sqrt(4.0 * b_cut * b_cut + s * s) + s)
-        out[j] = r * r * (1.0 + 1e-12)
-    return out
+def _ellipse_box(px, py, vx, vy, step_time, b_cut):
+    sx = vx * step_time
+    sy = vy * step_time
+    s2 = sx * sx + sy * sy
+    a2 = b_cut * b_cut + 0.25 * s2     # semi-major axis^2 of {b <= b_c}
+    cx = px + 0.5 * sx
+    cy = py + 0.5 * sy
+    if s2 > 0.0:
+        ux2 = sx * sx / s2
+        uy2 = sy * sy / s2
+    else:
+        ux2 = 1.0
+        uy2 = 0.0
+    b2 = b_cut * b_cut
+    hx = math.sqrt(a2 * ux2 + b2 * uy2)
+    hy = math.sqrt(a2 * uy2 + b2 * ux2)
+    return sx, sy, a2, cx, cy, hx, hy
+
+
+@njit(cache=True)
+def pack_by_ellipse(pos, vel, n, step_time, b_cut, x0, y0, cell, nx, ny, periodic, period):
+    """Cell lists of interaction ellipses: walker beta appears in every cell overlapped
+    by the bounding box of its ellipse {b <= b_c} (centre r_b + s/2, semi-axes
+    a = sqrt(b_c^2 + s^2/4) along s and b_c across). Returns (cell_start,
+    pk (m,5) = [x, y, s_x, s_y, a^2], pid (m,) original rows), m = total insertions.
+    Cells outside the grid are clamped onto its border cells, which is monotone, so a
+    walker outside still meets everyone it should."""
+    counts = np.zeros(nx * ny + 1, np.int64)
+    for p in range(2):
+        if p == 1:
+            for k in range(nx * ny):
+                counts[k + 1] += counts[k]
+            m = counts[nx * ny]
+            fill = counts[:-1].copy()
+            pk = np.empty((m, 5))
+            pid = np.empty(m, np.int64)
+        for i in range(n):
+            sx, sy, a2, cx, cy, hx, hy = _ellipse_box(pos[i, 0], pos[i, 1], vel[i, 0],
+                                                      vel[i, 1], step_time, b_cut)
+            ix0 = int(math.floor((cx - hx - x0) / cell))
+            ix1 = int(math.floor((cx + hx - x0) / cell))
+            iy0 = min(max(int(math.floor((cy - hy - y0) / cell)), 0), ny - 1)
+            iy1 = min(max(int(math.floor((cy + hy - y0) / cell)), 0), ny - 1)
+            if periodic:
+                if ix1 - ix0 >= nx:
+                    ix0 = 0
+                    ix1 = nx - 1
+            else:
+                ix0 = min(max(ix0, 0), nx - 1)
+                ix1 = min(max(ix1, 0), nx - 1)
+            for iy in range(iy0, iy1 + 1):
+                for ixr in range(ix0, ix1 + 1):
+                    ix = ixr % nx if periodic else ixr
+                    k = iy * nx + ix
+                    if p == 0:
+                        counts[k + 1] += 1
+                    else:
+                        j = fill[k]
+                        fill[k] += 1
+                        pk[j, 0] = pos[i, 0]
+                        pk[j, 1] = pos[i, 1]
+                        pk[j, 2] = sx
+                        pk[j, 3] = sy
+                        pk[j, 4] = a2 * (1.0 + 1e-12)
+                        pid[j] = i
+    return counts, pk, pid
 
 @njit(cache=True)
 def integrate(pos, vel, acc, v0, n, dt, vmax_factor, noise_kick):

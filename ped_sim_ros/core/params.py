@@ -164,7 +164,37 @@ class TrailParams(_Validated):
     sigma: float = field(default=0.3, metadata=_meta(
         "m", "sigma", "[HMS94] same shape as the repulsion (prod)", 0.0, 10.0, lo_open=True,
         doc="range of the footprint shape"))
+    cutoff: float = field(default=1.5, metadata=_meta(
+        "m", "b_tr", "[P] 5 sigma: the stamp is cut where V_a(b) < 0.7 % of V0; mass lost "
+        "4.0 % (standing walker) .. 1.6 % (walking, s = 2.7 m), docs/trails.md", 0.0, 50.0,
+        lo_open=True,
+        doc="footprints are stamped only where b <= cutoff (truncation of Q_a)"))
+    stride: int = field(default=1, metadata=_meta(
+        "steps", "Delta t_tr / Delta t", "[P] 1 = the paper's discretised sum with the "
+        "integration step", 1, 1000,
+        doc="trail time step in integration steps: each walker stamps every stride-th step "
+            "(staggered by id) with weight stride*dt; the discretised sum of intdar with "
+            "Delta t = stride*dt. Larger values cut the production cost by stride"))
+    occupancy_ref: float = field(default=0.0, metadata=_meta(
+        "m^2/s^2", "V_ref", "[P] 0 = q T V0, the steady state of one walker standing still "
+        "(prod, diffgl)", 0.0, 1e12,
+        doc="reference strength of the OccupancyGrid mapping: "
+            "value = round(100 min(1, -V_tr / V_ref)); fixed, never a per-frame rescale"))
 
     def __post_init__(self) -> None:
         self.enabled = bool(self.enabled)
+        st = self.stride
+        if isinstance(st, bool) or not isinstance(st, (int, float)) or \
+                not math.isfinite(st) or st != int(st):
+            raise ValueError(f"stride: expected an integer >= 1, got {st!r}")
         super().__post_init__()
+        self.stride = int(self.stride)
+
+    @property
+    def reference(self) -> float:
+        """V_ref of the OccupancyGrid mapping (m^2/s^2): ``occupancy_ref`` or q T V0;
+        inf when both are zero (no production: the field stays 0, every cell maps to 0)."""
+        if self.occupancy_ref > 0:
+            return self.occupancy_ref
+        ref = self.q * self.T * self.V0
+        return ref if ref > 0 else math.inf

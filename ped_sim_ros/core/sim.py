@@ -320,11 +320,19 @@ class Simulation:
 
     def _neighbour_grid(self) -> CellGrid:
         p = self.params
-        s_max = p.max_speed_factor * p.speed_max * p.step_time
-        radius = forces.interaction_radius(p.cutoff, s_max)
-        key = (radius, self.bounds, self.periodic_x)
+        cell = forces.insertion_cell(p.cutoff)
+        key = (cell, self.bounds, self.periodic_x)
         if self._grid_key != key:
-            self._grid = CellGrid.covering(self.bounds, radius, self.periodic_x)
+            if self.periodic_x:
+                s_max = p.max_speed_factor * p.speed_max * p.step_time
+                reach = forces.interaction_radius(p.cutoff, s_max)
+                length = self.bounds[2] - self.bounds[0]
+                if length < 2 * reach:
+                    raise ValueError(
+                        f"periodic corridor of length {length:g} m is shorter than twice "
+                        f"the interaction reach ({reach:.2f} m): minimum image would miss "
+                        "partners")
+            self._grid = CellGrid.covering(self.bounds, cell, self.periodic_x)
             self._grid_key = key
         return self._grid
 
@@ -337,12 +345,13 @@ class Simulation:
         if edes is None:
             edes = self.desired_directions()
         g = self._neighbour_grid()
-        start, order = g.bin(st.raw("pos"), n)
+        start, pk, pid = forces.pack_by_ellipse(st.raw("pos"), st.raw("vel"), n, p.step_time,
+                                               p.cutoff, g.x0, g.y0, g.cell, g.nx, g.ny,
+                                               g.periodic_x, g.period)
         kernel = forces.social_forces_parallel if self.parallel else forces.social_forces_serial
         b = self.borders
-        rlim2 = forces.reject_radii2(st.raw("vel"), n, p.step_time, p.cutoff)
-        kernel(st.raw("pos"), st.raw("vel"), edes, st.raw("v0"), st.raw("tau"), n, rlim2,
-               start, order, g.x0, g.y0, g.cell, g.nx, g.ny, g.periodic_x, g.period,
+        kernel(st.raw("pos"), st.raw("vel"), edes, st.raw("v0"), st.raw("tau"), n,
+               start, pk, pid, g.x0, g.y0, g.cell, g.nx, g.ny, g.periodic_x, g.period,
                p.V0, p.sigma, p.step_time, p.cutoff, p.cos_phi, p.c,
                b.segs, b.obj, b.start, b.items, b.x0, b.y0, b.cell, b.nx, b.ny,
                p.U0, p.R, p.wall_cutoff,
