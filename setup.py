@@ -19,6 +19,7 @@ setup(
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
         ("share/" + package_name + "/config", glob("config/*.yaml") + glob("config/*.pgm")),
+        ("share/" + package_name + "/config/maps", glob("config/maps/*")),
     ],
     package_data={package_name: ["py.typed"]},
     python_requires=">=3.10",

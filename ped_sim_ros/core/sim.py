@@ -591,7 +591,8 @@ class ScenarioRun:
             else:
                 dests = [self.sim.add_destination(area=g, radius=f.goal_radius)
                          for g in f.goals]
-            on = f.on_arrival if f.on_arrival in ("remove", "loop", "stop") else "remove"
+            # scenario "next" = stay at the last goal once reached
+            on = {"next": "stop"}.get(f.on_arrival, f.on_arrival)
             self.flow_routes.append(self.sim.add_route(dests, on))
         self.schedule = FlowScheduler(scenario.flows, self.seed)
         self.refused = 0

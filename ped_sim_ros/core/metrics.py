@@ -1,0 +1,111 @@
+"""Measurements of collective phenomena: order parameters, counts, flows.
+
+Definitions follow shared/research/physics.md section 6; each function states its own.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def band_index(y: np.ndarray, direction: np.ndarray, y0: float, y1: float,
+               width: float = 0.3, stride: float = 0.1) -> float:
+    """Yamori's band index, weighted form: strips of ``width`` stepped by ``stride``
+    across the corridor; Y = sum_b |n1_b - n2_b| / sum_b (n1_b + n2_b) with n1, n2 the
+    walkers of each direction in strip b. 1 = perfectly separated lanes, a random
+    mixture gives about 1/sqrt(<n per strip>)."""
+    y = np.asarray(y, float)
+    d = np.asarray(direction) > 0
+    num = den = 0.0
+    lo = y0
+    while lo + width <= y1 + 1e-9:
+        m = (y >= lo) & (y < lo + width)
+        n1 = int(np.count_nonzero(m & d))
+        n2 = int(np.count_nonzero(m & ~d))
+        num += abs(n1 - n2)
+        den += n1 + n2
+        lo += stride
+    return num / den if den else 0.0
+
+
+def lane_order(y: np.ndarray, direction: np.ndarray, delta: float = 0.6) -> float:
+    """Rex & Löwen's lane order parameter Phi = <((n_s - n_o)/(n_s + n_o))^2> over walkers
+    j, counting the walkers k with |y_k - y_j| < delta/2 along the whole corridor
+    (periodic in x) as same- (n_s) or opposite-direction (n_o) neighbours. Random
+    mixture: Phi ~ 1/<n>; perfect lanes: 1."""
+    y = np.asarray(y, float)
+    d = np.where(np.asarray(direction) > 0, 1, -1)
+    order = np.argsort(y)
+    ys, ds = y[order], d[order]
+    cs = np.concatenate([[0], np.cumsum(ds)])
+    lo = np.searchsorted(ys, ys - delta / 2, side="right")
+    hi = np.searchsorted(ys, ys + delta / 2, side="left")
+    tot = (hi - lo) - 1                       # neighbours, excluding oneself
+    signed = (cs[hi] - cs[lo]) - ds           # sum of directions of the neighbours
+    same = (tot + signed * ds) / 2
+    opp = tot - same
+    ok = tot > 0
+    if not ok.any():
+        return 0.0
+    return float(np.mean(((same[ok] - opp[ok]) / tot[ok]) ** 2))
+
+
+def runs_test(signs) -> dict:
+    """Wald-Wolfowitz runs test on a sequence of passing directions (+1/-1).
+
+    runs = 1 + number of sign changes (so reversals = runs - 1); under random order
+    mu = 1 + 2 n1 n2 / n, var = 2 n1 n2 (2 n1 n2 - n) / (n^2 (n - 1)); z = (runs - mu)/sd.
+    Clustered passings (oscillation) give z << 0."""
+    s = np.asarray(signs)
+    n1 = int(np.count_nonzero(s > 0))
+    n2 = int(np.count_nonzero(s < 0))
+    n = n1 + n2
+    runs = 1 + int(np.count_nonzero(s[1:] != s[:-1])) if n else 0
+    if n1 == 0 or n2 == 0 or n < 3:
+        return {"n": n, "n_pos": n1, "n_neg": n2, "runs": runs,
+                "reversals": max(runs - 1, 0), "z": 0.0}
+    mu = 1 + 2 * n1 * n2 / n
+    var = 2 * n1 * n2 * (2 * n1 * n2 - n) / (n * n * (n - 1))
+    z = (runs - mu) / math.sqrt(var) if var > 0 else 0.0
+    return {"n": n, "n_pos": n1, "n_neg": n2, "runs": runs, "reversals": runs - 1,
+            "z": float(z)}
+
+
+def rotation_order(pos: np.ndarray, vel: np.ndarray, centre, radius: float) -> tuple:
+    """Omega = < z . (r - c) x v / (|r - c| |v|) > over walkers within ``radius`` of the
+    crossing centre c: +1 all circling anticlockwise, -1 clockwise, ~0 no rotation.
+    Returns (Omega, number of walkers used)."""
+    r = np.asarray(pos, float) - np.asarray(centre, float)
+    v = np.asarray(vel, float)
+    d = np.hypot(r[:, 0], r[:, 1])
+    sp = np.hypot(v[:, 0], v[:, 1])
+    m = (d < radius) & (d > 0.3) & (sp > 0.05)
+    if not m.any():
+        return 0.0, 0
+    cross = r[m, 0] * v[m, 1] - r[m, 1] * v[m, 0]
+    return float(np.mean(cross / (d[m] * sp[m]))), int(m.sum())
+
+
+def weidmann_speed(rho, v0: float = 1.34, gamma: float = 1.913, rho_max: float = 5.4):
+    """Weidmann (1993) speed-density relation, Kladek form:
+    v = v0 (1 - exp(-gamma (1/rho - 1/rho_max)))."""
+    rho = np.asarray(rho, float)
+    return v0 * (1.0 - np.exp(-gamma * (1.0 / rho - 1.0 / rho_max)))
+
+
+def min_pair_distance(pos: np.ndarray) -> float:
+    """Smallest distance between two walkers (O(N log N) via a sort on x, exact)."""
+    p = np.asarray(pos, float)
+    if len(p) < 2:
+        return math.inf
+    order = np.argsort(p[:, 0])
+    p = p[order]
+    best = math.inf
+    for i in range(len(p) - 1):
+        j = i + 1
+        while j < len(p) and p[j, 0] - p[i, 0] < best:
+            d = math.hypot(p[j, 0] - p[i, 0], p[j, 1] - p[i, 1])
+            best = min(best, d)
+            j += 1
+    return best
