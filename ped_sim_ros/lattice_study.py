@@ -57,13 +57,24 @@ def bundled_config(name: str = "nondirected.yaml") -> Path:
 
 
 def load_scenario(scenario) -> dict:
-    """A scenario as a dict: a mapping is taken as is, a path is read as YAML."""
+    """A scenario as a dict: a mapping is taken as is, a path is read as YAML, an object
+    with the scenario's attributes (ped_sim_ros.scenario.Scenario) is read field by field."""
     if scenario is None:
         scenario = bundled_config()
     if isinstance(scenario, dict):
         return scenario
+    if hasattr(scenario, "lattice") and hasattr(scenario, "model"):
+        return {k: getattr(scenario, k) for k in ("name", "description", "seed", "model",
+                                                  "lattice") if hasattr(scenario, k)}
     import yaml
     path = Path(scenario)
+    if not path.is_file() and path.parent == Path("."):   # a bundled name: "nondirected"
+        for name in (path.name, path.name + ".yaml"):
+            try:
+                path = bundled_config(name)
+                break
+            except FileNotFoundError:
+                pass
     if not path.is_file():
         raise ValueError(f"scenario: expected a YAML file or a mapping, got {scenario!r} "
                          f"(no such file)")
@@ -438,6 +449,11 @@ def run_lattice_scenario(scenario=None, picture=None, seed: int | None = None,
                  f"(top-5 % share {stats['top5_share']:.2f})")
         out["picture"] = draw_lattice(model.visits, picture, title, params.spacing)
     return out
+
+
+def bench_lattice(repeats: int = 5) -> dict:
+    """``ped-sim bench --only lattice``: :func:`benchmark` of the paper's run."""
+    return {"section": "lattice", **benchmark(repeats)}
 
 
 def benchmark(repeats: int = 5, params: LatticeParams | None = None) -> dict:

@@ -74,6 +74,14 @@ estimate of the homogeneous state (Keller-Segel type, shared/research/physics.md
 
 holds for this rule with D in units of a^2/tau (see :func:`d_crit_theory`).
 
+With saturation V_max (production -q (1 + V/V_max)) the same linearisation gives
+D_crit = n q T / [gamma (1 + s)^2], s = n q T / V_max. :func:`linear_growth_factor`
+linearises the exact lattice step map (persistence, lattice-scale modes) and reproduces
+both. Measured (docs/nondirected.md): with saturation the top-5 % share falls half-way
+to the control at 0.73-0.79 D_crit and the fluctuations above the transition give
+D_crit within 3 %; without saturation the walkers condense into a few loops and the
+transition is subcritical (1.5-2.6 D_crit), so the bundled Fig. 5 scenario saturates.
+
 Parameters are :class:`LatticeParams`; the model is :class:`LatticeModel`; measures of
 the trail system are :func:`trail_statistics`. No ROS import here.
 """
@@ -197,6 +205,10 @@ class LatticeParams(_Validated):
     spacing: float = field(default=1.0, metadata=_meta(
         "m", "a", "[P]", 0.0, 1e6, lo_open=True,
         doc="lattice spacing, only for Cartesian output (positions_xy, field_to_grid)"))
+    step_time: float = field(default=1.0, metadata=_meta(
+        "s", "tau", "[P]", 0.0, 1e6, lo_open=True,
+        doc="seconds of simulated time per lattice step, only for clocks and durations "
+            "outside the model (ROS /clock, MCAP time stamps); no effect on the dynamics"))
 
     def __post_init__(self) -> None:
         size = self.size
