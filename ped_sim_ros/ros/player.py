@@ -1,0 +1,308 @@
+"""Player node: republishes an MCAP recording with its timing and /clock.
+
+``ped-sim replay FILE.mcap [--rate R] [--loop] [--topics ...] [--start S]`` or
+``player_node --ros-args -p file:=FILE.mcap [-p rate:=2.0] ...``.
+
+- Messages are read with :func:`~ped_sim_ros.ros.mcap_io.iter_messages` (so the
+  readable prefix of a truncated recording plays too) and published as the recorded
+  CDR bytes (``Publisher.publish(bytes)``: nothing decoded or re-encoded), one
+  publisher per topic with the recorded QoS (:func:`~ped_sim_ros.ros.mcap_io.playback_qos`:
+  a latched ``map`` is offered transient local again, so late subscribers get it).
+- Timing: message k goes out at ``t0 + (log_time_k - log_time_start) / rate`` on the
+  monotonic clock (replay follows log_time; see mcap_io, "Which time is log_time").
+- /clock: a recorded ``/clock`` topic is replayed as recorded (always, even when
+  ``topics`` does not list it: it is the time base of the other messages); a
+  recording without one gets a /clock derived from the log times, published at
+  ``clock_rate`` Hz and with every message.
+- ``start`` skips the first S seconds, but the last message of every transient local
+  topic before that point is still published at the start (the map stays known).
+- ``loop`` starts again at the end; ``wait_for_subscribers`` (N) waits, up to
+  ``wait_timeout`` s, until each volatile topic has N subscribers before playing
+  (transient local topics reach late subscribers anyway); ``delay`` s before playing.
+
+Topics whose type is not installed here, or whose schema is not ros2msg/cdr, are
+skipped with a warning.
+"""
+from __future__ import annotations
+
+import math
+import os
+import signal
+import sys
+import threading
+import time
+from typing import Any, Sequence
+
+import rclpy
+import rclpy.signals
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.duration import Duration
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+
+from ped_sim_ros.ros.mcap_io import (McapError, _import_class, iter_messages, playback_qos,
+                                     read_info)
+
+CLOCK_TOPIC = "/clock"
+#: Seconds ``ped-sim replay`` waits before playing (DDS discovery of its publishers).
+CLI_DELAY = 0.5
+_NS = 1_000_000_000
+
+
+class PlayerNode(Node):
+    """Node ``player``. Constructor arguments override the ROS parameters of the same
+    name (file, rate, loop, topics, start, delay, wait_for_subscribers)."""
+
+    def __init__(self, file: str | None = None, rate: float | None = None,
+                 loop: bool | None = None, topics: Sequence[str] | None = None,
+                 start: float | None = None, delay: float | None = None,
+                 wait_for_subscribers: int | None = None, **kwargs: Any) -> None:
+        super().__init__("player", **kwargs)
+        self.declare_parameter("file", "")
+        self.declare_parameter("rate", 1.0)
+        self.declare_parameter("loop", False)
+        self.declare_parameter("topics", Parameter.Type.STRING_ARRAY, ParameterDescriptor(
+            name="topics", type=ParameterType.PARAMETER_STRING_ARRAY,
+            description="topics to play; empty = all"))
+        self.declare_parameter("start", 0.0)
+        self.declare_parameter("delay", 0.0)
+        self.declare_parameter("wait_for_subscribers", 0)
+        self.declare_parameter("wait_timeout", 10.0)
+        self.declare_parameter("clock_rate", 100.0)
+
+        def pick(name, value):
+            if value is not None:
+                return value
+            return self.get_parameter_or(name, Parameter(name, value=None)).value
+        self.file = str(pick("file", file))
+        self.rate = float(pick("rate", rate))
+        self.loop = bool(pick("loop", loop))
+        chosen = pick("topics", topics) or []
+        self.start_s = float(pick("start", start))
+        self.delay = float(pick("delay", delay))
+        self.wait_for_subscribers = int(pick("wait_for_subscribers", wait_for_subscribers))
+        self.wait_timeout = float(self.get_parameter("wait_timeout").value)
+        self.clock_rate = float(self.get_parameter("clock_rate").value)
+        if not self.file:
+            raise ValueError("no recording given: set the parameter file:=FILE.mcap")
+        if not (math.isfinite(self.rate) and self.rate > 0.0):
+            raise ValueError(f"rate must be a positive number, got {self.rate}")
+        if not (math.isfinite(self.start_s) and self.start_s >= 0.0):
+            raise ValueError(f"start must be >= 0 seconds, got {self.start_s}")
+        if not (math.isfinite(self.clock_rate) and self.clock_rate > 0.0):
+            raise ValueError(f"clock_rate must be > 0 Hz, got {self.clock_rate}")
+
+        self.info = read_info(self.file)
+        if not self.info["complete"]:
+            self.get_logger().warning(f"{self.file} is damaged: {self.info['problem']}; "
+                                      f"playing the {self.info['message_count']} readable "
+                                      "messages")
+        recorded = self.info["topics"]
+        wanted = {t if t.startswith("/") else "/" + t for t in chosen}
+        unknown = wanted - set(recorded)
+        if unknown:
+            self.get_logger().warning(f"not in the recording: {sorted(unknown)}")
+        self.topics = [t for t in recorded if not wanted or t in wanted or t == CLOCK_TOPIC]
+        self.publishers_: dict[str, Any] = {}
+        self.latched: set[str] = set()
+        for topic in self.topics:
+            row = recorded[topic]
+            try:
+                msg_type = _import_class(row["type"])
+            except (LookupError, ValueError) as exc:
+                self.get_logger().warning(f"skipping {topic}: {exc}")
+                continue
+            qos = playback_qos(row["qos"])
+            if qos.durability == DurabilityPolicy.TRANSIENT_LOCAL:
+                self.latched.add(topic)
+            self.publishers_[topic] = self.create_publisher(msg_type, topic, qos)
+        self.synthetic_clock = CLOCK_TOPIC not in self.publishers_
+        if self.synthetic_clock:
+            from rosgraph_msgs.msg import Clock
+            self._clock_pub = self.create_publisher(Clock, CLOCK_TOPIC, QoSProfile(depth=10))
+        self.published = 0
+        self.loops = 0
+        self.done = threading.Event()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="player", daemon=True)
+
+    # ------------------------------------------------------------------ control
+    def start(self) -> None:
+        """Start playing in a background thread (``done`` is set at the end)."""
+        self._thread.start()
+
+    def stop(self, timeout: float = 5.0) -> None:
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout)
+
+    # ------------------------------------------------------------------ playback
+    def _publish_clock(self, t_ns: int) -> None:
+        from rosgraph_msgs.msg import Clock
+        msg = Clock()
+        msg.clock.sec, msg.clock.nanosec = divmod(max(int(t_ns), 0), _NS)
+        self._clock_pub.publish(msg)
+
+    def _wait_until(self, target: float, log_at) -> bool:
+        """Sleep until monotonic ``target`` (publishing the synthetic clock meanwhile);
+        False if stopped."""
+        tick = 1.0 / self.clock_rate
+        while True:
+            now = time.monotonic()
+            if now >= target:
+                return not self._stop.is_set()
+            if self.synthetic_clock:
+                self._publish_clock(log_at(now))
+            if self._stop.wait(min(target - now, tick)):
+                return False
+
+    def _wait_for_subscribers(self) -> None:
+        need = self.wait_for_subscribers
+        if need <= 0:
+            return
+        pubs = [p for t, p in self.publishers_.items() if t not in self.latched]
+        deadline = time.monotonic() + self.wait_timeout
+        while any(p.get_subscription_count() < need for p in pubs):
+            if time.monotonic() > deadline:
+                self.get_logger().warning(f"not every topic has {need} subscriber(s) after "
+                                          f"{self.wait_timeout} s; playing anyway")
+                return
+            if self._stop.wait(0.02):
+                return
+
+    def _play_once(self) -> bool:
+        t_first = self.info["start_ns"]
+        if t_first is None:
+            return True
+        t_start = t_first + int(round(self.start_s * _NS))
+        held: dict[str, Any] = {}
+        t0: float | None = None
+        warn = self.get_logger().warning
+
+        def log_at(now: float) -> int:
+            return t_start + int((now - t0) * self.rate * _NS)
+
+        for msg in iter_messages(self.file, topics=list(self.publishers_),
+                                 on_problem=warn, require_importable=True):
+            if msg.log_time_ns < t_start:
+                if msg.topic in self.latched:
+                    held[msg.topic] = msg
+                continue
+            if t0 is None:
+                t0 = time.monotonic()
+                for h in held.values():
+                    self.publishers_[h.topic].publish(h.data)
+                    self.published += 1
+            target = t0 + (msg.log_time_ns - t_start) / _NS / self.rate
+            if not self._wait_until(target, log_at):
+                return False
+            if self.synthetic_clock:
+                self._publish_clock(msg.log_time_ns)
+            self.publishers_[msg.topic].publish(msg.data)
+            self.published += 1
+        if t0 is None:                       # everything is before start: latched only
+            for h in held.values():
+                self.publishers_[h.topic].publish(h.data)
+                self.published += 1
+        return not self._stop.is_set()
+
+    def _run(self) -> None:
+        try:
+            self._wait_for_subscribers()
+            if self.delay > 0 and self._stop.wait(self.delay):
+                return
+            while not self._stop.is_set():
+                if not self._play_once():
+                    break
+                self.loops += 1
+                if not self.loop:
+                    break
+            for pub in self.publishers_.values():      # let reliable readers catch up
+                try:
+                    pub.wait_for_all_acked(Duration(seconds=2.0))
+                except Exception:  # noqa: BLE001 - best effort at the end only
+                    pass
+        except McapError as exc:
+            self.get_logger().error(f"playback stopped: {exc}")
+        finally:
+            self.done.set()
+
+
+def _run_player(node: PlayerNode, stop: threading.Event) -> None:
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    node.start()
+    try:
+        while not stop.is_set() and not node.done.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.05)
+    finally:
+        node.stop()
+        executor.remove_node(node)
+
+
+def _with_signals(fn):
+    """Run ``fn(stop_event)`` inside rclpy init/shutdown; SIGINT/SIGTERM set the event."""
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    stop = threading.Event()
+
+    def on_signal(_signum, _frame) -> None:
+        stop.set()
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        return fn(stop)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        return 0
+    finally:
+        rclpy.try_shutdown()
+        for s, h in previous.items():
+            signal.signal(s, h)
+
+
+def cmd_replay(args: Any) -> int:
+    """``ped-sim replay FILE [--rate R] [--loop] [--topics ...] [--start S]``: play until
+    the end (or until Ctrl-C/SIGTERM with --loop), exit 0 (1 if the file cannot be
+    played at all). Optional attributes ``delay`` (default 0.5 s: lets subscribers
+    that are already running discover the new publishers, so the first messages are
+    not lost) and ``wait_for_subscribers`` are used when the parser has them."""
+    def run(stop: threading.Event) -> int:
+        rclpy.init(signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+        try:
+            node = PlayerNode(file=args.file, rate=args.rate, loop=args.loop,
+                              topics=args.topics, start=args.start,
+                              delay=getattr(args, "delay", None) or CLI_DELAY,
+                              wait_for_subscribers=getattr(args, "wait_for_subscribers", None))
+        except (McapError, ValueError) as exc:
+            print(f"ped-sim replay: {exc}", file=sys.stderr)
+            return 1
+        try:
+            print(f"replaying {args.file}: {len(node.publishers_)} topics, rate {node.rate}"
+                  + (", looped" if node.loop else ""), file=sys.stderr)
+            _run_player(node, stop)
+            print(f"replayed {node.published} messages", file=sys.stderr)
+        finally:
+            node.destroy_node()
+        return 0
+    return _with_signals(run)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Console script ``player_node`` (parameters as ROS parameters)."""
+    def run(stop: threading.Event) -> int:
+        rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+        try:
+            node = PlayerNode()
+        except (McapError, ValueError) as exc:
+            print(f"player_node: {exc}", file=sys.stderr)
+            return 1
+        try:
+            _run_player(node, stop)
+        finally:
+            node.destroy_node()
+        return 0
+    return _with_signals(run)
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv))

@@ -1,0 +1,224 @@
+"""Recorder node: subscribes to topics with serialized subscriptions and writes MCAP.
+
+``recorder_node --ros-args -p output:=run.mcap [-p topics:="['/pedestrians', '/map']"]``
+(or ``python -m ped_sim_ros.ros.recorder ...``) records like ``ros2 bag record``: for
+each topic it finds (``topics`` empty = every topic it discovers, except those in
+``exclude_topics``) it subscribes with ``raw=True`` (the CDR bytes as they come off
+the wire, nothing decoded) using a QoS adapted to the publishers' offers (reliable
+only if every publisher is, transient local only if every publisher is, so a latched
+``map`` is received even though it was published before the recorder started), and
+writes each message with :class:`~ped_sim_ros.ros.mcap_io.McapWriter`. The recorded
+``offered_qos_profiles`` are the publishers' QoS as discovered.
+
+log_time is the node's ROS clock at reception (wall time, or sim time with
+``-p use_sim_time:=true``); publish_time is the DDS source timestamp (see
+mcap_io's module docstring, "Which time is log_time").
+
+Parameters: output (path, default ``recording_<date>.mcap``), topics (string array),
+exclude_topics (default /rosout and /parameter_events), compression (zstd | lz4 |
+none), chunk_size (bytes, 1 MiB), max_chunk_duration (s, 1.0: what a hard kill may
+lose at most), discovery_period (s, 0.5), queue_depth (100, subscription history).
+
+Ctrl-C (SIGINT) and SIGTERM stop the node and finalise the file (summary, footer);
+after SIGKILL the complete chunks are readable (mcap_io.iter_messages).
+
+For recording inside the simulation process, use McapWriter directly (the "tap"):
+no DDS in between, so the count recorded equals the count published.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import sys
+import threading
+import time
+from typing import Any
+
+import rclpy
+import rclpy.signals
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+
+from ped_sim_ros.ros.mcap_io import McapWriteError, McapWriter, canonical_type_name
+
+DEFAULT_EXCLUDE = ["/rosout", "/parameter_events"]
+
+
+def _string_array(name: str, description: str) -> ParameterDescriptor:
+    return ParameterDescriptor(name=name, type=ParameterType.PARAMETER_STRING_ARRAY,
+                               description=description)
+
+
+def request_qos(offers: list, depth: int) -> QoSProfile:
+    """Subscription QoS that matches every publisher offer (rosbag2's adaptation):
+    reliable if all offers are reliable, else best effort; transient local if all
+    are transient local, else volatile; keep last ``depth``."""
+    reliable = bool(offers) and all(q.reliability == ReliabilityPolicy.RELIABLE for q in offers)
+    latched = bool(offers) and all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL
+                                   for q in offers)
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.RELIABLE if reliable
+                      else ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
+                      else DurabilityPolicy.VOLATILE)
+
+
+class RecorderNode(Node):
+    """Node ``recorder``: discovered topics -> serialized subscriptions -> MCAP."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("recorder", **kwargs)
+        default_out = time.strftime("recording_%Y_%m_%d-%H_%M_%S.mcap")
+        self.declare_parameter("output", default_out)
+        self.declare_parameter("topics", Parameter.Type.STRING_ARRAY,
+                               _string_array("topics", "topics to record; empty = all"))
+        self.declare_parameter("exclude_topics", DEFAULT_EXCLUDE,
+                               _string_array("exclude_topics", "never recorded"))
+        self.declare_parameter("compression", "zstd")
+        self.declare_parameter("chunk_size", 1 << 20)
+        self.declare_parameter("max_chunk_duration", 1.0)
+        self.declare_parameter("discovery_period", 0.5)
+        self.declare_parameter("queue_depth", 100)
+
+        p = self.get_parameter
+        self.output = p("output").value
+        self._topics = {self._absolute(t) for t in (
+            self.get_parameter_or("topics", Parameter("topics", value=[])).value or [])}
+        self._exclude = {self._absolute(t) for t in (p("exclude_topics").value or [])}
+        depth = int(p("queue_depth").value)
+        if depth < 1:
+            raise ValueError(f"queue_depth must be >= 1, got {depth}")
+        self._depth = depth
+        period = float(p("discovery_period").value)
+        if not period > 0.0:
+            raise ValueError(f"discovery_period must be > 0 s, got {period}")
+        use_sim = self.get_parameter("use_sim_time").value
+        self.writer = McapWriter(self.output, chunk_size=int(p("chunk_size").value),
+                                 max_chunk_duration=float(p("max_chunk_duration").value),
+                                 compression=str(p("compression").value),
+                                 time_source="sim (use_sim_time)" if use_sim
+                                 else "receive (wall clock)")
+        self._subs: dict[str, Any] = {}
+        self._skipped: set[str] = set()
+        self.lost = 0
+        self.error: McapWriteError | None = None
+        self._discovery = self.create_timer(period, self.discover)
+        self.discover()
+        self.get_logger().info(f"recording to {self.output}"
+                               + (f" topics {sorted(self._topics)}" if self._topics else
+                                  " all topics"))
+
+    @staticmethod
+    def _absolute(topic: str) -> str:
+        return topic if topic.startswith("/") else "/" + topic
+
+    def discover(self) -> None:
+        """Subscribe to every wanted topic that has a publisher and is not recorded yet."""
+        if self.error is not None:
+            return
+        for name, types in self.get_topic_names_and_types():
+            if name in self._subs or name in self._skipped or name in self._exclude:
+                continue
+            if self._topics and name not in self._topics:
+                continue
+            self._subscribe(name, types)
+
+    def _subscribe(self, topic: str, types: list[str]) -> None:
+        log = self.get_logger()
+        if len(types) != 1:
+            log.warning(f"topic {topic} has several types {types}; recording {types[0]}")
+        type_name = canonical_type_name(types[0])
+        pkg, ns, cls_name = type_name.split("/")
+        try:
+            import importlib
+            msg_type = getattr(importlib.import_module(f"{pkg}.{ns}"), cls_name)
+        except (ImportError, AttributeError):
+            log.warning(f"not recording {topic}: message type {type_name} is not installed")
+            self._skipped.add(topic)
+            return
+        offers = [info.qos_profile for info in self.get_publishers_info_by_topic(topic)]
+        if not offers:
+            return                                  # only subscribers so far: retry later
+        self.writer.add_topic(topic, type_name, offers)
+
+        def on_message(data: bytes, info: dict, _topic: str = topic) -> None:
+            self._record(_topic, data, info)
+
+        from rclpy.event_handler import SubscriptionEventCallbacks
+        events = SubscriptionEventCallbacks(message_lost=self._on_lost)
+        self._subs[topic] = self.create_subscription(
+            msg_type, topic, on_message, request_qos(offers, self._depth), raw=True,
+            event_callbacks=events)
+        log.info(f"recording {topic} ({type_name})")
+
+    def _record(self, topic: str, data: bytes, info: dict) -> None:
+        if self.error is not None:
+            return
+        log_time = self.get_clock().now().nanoseconds
+        pub_time = info.get("source_timestamp") if isinstance(info, dict) else None
+        try:
+            self.writer.write(topic, data, log_time, pub_time or log_time)
+        except McapWriteError as exc:
+            self.error = exc
+            self.get_logger().error(f"recording stopped: {exc}")
+
+    def _on_lost(self, status: Any) -> None:
+        n = int(getattr(status, "total_count_change", 1) or 1)
+        self.lost += n
+        self.get_logger().warning(f"the middleware lost {n} message(s) before the recorder "
+                                  f"read them ({self.lost} in all); raise queue_depth")
+
+    def close(self) -> None:
+        """Finalise the recording (idempotent)."""
+        try:
+            self.writer.close()
+        except McapWriteError as exc:
+            self.error = self.error or exc
+        counts = self.writer.counts
+        self.get_logger().info(f"closed {self.output}: {sum(counts.values())} messages "
+                               f"{counts}")
+
+
+def main(args: list[str] | None = None) -> int:
+    """Console script ``recorder_node``: record until SIGINT/SIGTERM, then finalise.
+
+    Exit code 0 after a clean stop, 1 if the recording could not be written."""
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    stop = threading.Event()
+    rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+
+    def on_signal(_signum, _frame) -> None:
+        stop.set()
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    node = None
+    rc = 0
+    try:
+        node = RecorderNode()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while not stop.is_set() and node.error is None and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+        if node.error is not None:
+            rc = 1
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except McapWriteError as exc:
+        print(f"recorder_node: {exc}", file=sys.stderr)
+        rc = 1
+    finally:
+        if node is not None:
+            node.close()
+            if node.error is not None:
+                rc = 1
+            node.destroy_node()
+        rclpy.try_shutdown()
+        for s, h in previous.items():
+            signal.signal(s, h)
+    return rc
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv))

@@ -1,0 +1,567 @@
+"""MCAP files written by ped_sim_ros.ros.mcap_io, read back by independent readers.
+
+Messages are built as rclpy objects and serialized by rclpy; the file is read by
+mcap-ros2-support (mcap's reader + its ros2msg decoder) and by the ``rosbags``
+library (its own MCAP reader and CDR deserializer), and every field of every
+message must equal what was written. Values are compared, never bytes (rclpy leaves
+CDR padding uninitialised, DESIGN.md "Facts").
+"""
+from __future__ import annotations
+
+import array
+import os
+import re
+import subprocess
+import sys
+import textwrap
+import threading
+import time
+import warnings
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+
+from builtin_interfaces.msg import Time  # noqa: E402
+from geometry_msgs.msg import Point, Pose, PoseArray, Quaternion  # noqa: E402
+from nav_msgs.msg import OccupancyGrid  # noqa: E402
+from rclpy.duration import Duration  # noqa: E402
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy,  # noqa: E402
+                       QoSProfile, ReliabilityPolicy)
+from rclpy.serialization import serialize_message  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from sensor_msgs.msg import PointCloud2, PointField  # noqa: E402
+
+from ped_sim_ros.ros import mcap_io  # noqa: E402
+from ped_sim_ros.ros.mcap_io import (McapReadError, McapReadWarning,  # noqa: E402
+                                     McapWriteError, McapWriter)
+
+MS = 1_000_000
+TYPES = {"/pedestrians": "geometry_msgs/msg/PoseArray",
+         "/pedestrians/cloud": "sensor_msgs/msg/PointCloud2",
+         "/map": "nav_msgs/msg/OccupancyGrid",
+         "/clock": "rosgraph_msgs/msg/Clock"}
+LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+STREAM = QoSProfile(depth=10)
+
+
+# --------------------------------------------------------------------------- messages
+
+def stamp(t_ns: int) -> Time:
+    return Time(sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000)
+
+
+def pose_array(k: int, t_ns: int, n: int = 4) -> PoseArray:
+    msg = PoseArray()
+    msg.header.stamp = stamp(t_ns)
+    msg.header.frame_id = "map"
+    rng = np.random.default_rng(k)
+    for x, y, yaw in rng.uniform(-20, 20, (n, 3)):
+        msg.poses.append(Pose(position=Point(x=float(x), y=float(y), z=0.0),
+                              orientation=Quaternion(z=float(np.sin(yaw / 2)),
+                                                     w=float(np.cos(yaw / 2)))))
+    return msg
+
+
+def cloud(k: int, t_ns: int, n: int = 5) -> PointCloud2:
+    rng = np.random.default_rng(1000 + k)
+    rec = np.zeros(n, np.dtype([("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("vx", "<f4"),
+                                ("vy", "<f4"), ("id", "<u4")]))
+    for name in ("x", "y", "vx", "vy"):
+        rec[name] = rng.normal(0, 3, n)
+    rec["id"] = np.arange(n) + 7 * k
+    msg = PointCloud2(height=1, width=n, is_bigendian=False, point_step=24,
+                      row_step=24 * n, is_dense=True)
+    msg.header.stamp = stamp(t_ns)
+    msg.header.frame_id = "map"
+    msg.fields = [PointField(name=nm, offset=4 * i, datatype=PointField.FLOAT32 if nm != "id"
+                             else PointField.UINT32, count=1)
+                  for i, nm in enumerate(("x", "y", "z", "vx", "vy", "id"))]
+    msg.data = array.array("B", rec.tobytes())
+    return msg
+
+
+def occupancy(t_ns: int) -> OccupancyGrid:
+    msg = OccupancyGrid()
+    msg.header.stamp = stamp(t_ns)
+    msg.header.frame_id = "map"
+    msg.info.resolution = 0.25
+    msg.info.width, msg.info.height = 4, 3
+    msg.info.origin.position.x = -1.5
+    msg.info.origin.orientation.w = 1.0
+    msg.data = [-1, 0, 100, 50, 0, 0, 100, 100, 7, -1, 3, 99]
+    return msg
+
+
+def clock(t_ns: int) -> Clock:
+    return Clock(clock=stamp(t_ns))
+
+
+def build_messages(steps: int = 30, dt_ms: int = 50):
+    """[(topic, rclpy message, log_time_ns)] in write order: map once, then per step
+    a clock, a PoseArray and a PointCloud2."""
+    out = [("/map", occupancy(0), 0)]
+    for k in range(steps):
+        t = k * dt_ms * MS
+        out += [("/clock", clock(t), t), ("/pedestrians", pose_array(k, t), t),
+                ("/pedestrians/cloud", cloud(k, t), t)]
+    return out
+
+
+def write_file(path, messages, **kw) -> McapWriter:
+    with McapWriter(path, time_source="sim", **kw) as w:
+        for topic, typ in TYPES.items():
+            w.add_topic(topic, typ, LATCHED if topic == "/map" else STREAM)
+        for topic, msg, t in messages:
+            w.write(topic, serialize_message(msg), t)
+    return w
+
+
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory):
+    path = tmp_path_factory.mktemp("mcap") / "run.mcap"
+    msgs = build_messages()
+    # A small chunk size so that the file has many chunks (truncation tests below).
+    w = write_file(path, msgs, chunk_size=4096)
+    return SimpleNamespace(path=path, messages=msgs, writer=w)
+
+
+# --------------------------------------------------------------------------- comparison
+
+def assert_same(ref, other, where="msg"):
+    """Field-by-field equality of an rclpy message with a decoded object from another
+    library (attributes of the same names), recursively."""
+    if hasattr(ref, "get_fields_and_field_types"):
+        for name in ref.get_fields_and_field_types():
+            assert_same(getattr(ref, name), getattr(other, name), f"{where}.{name}")
+        return
+    if isinstance(ref, (list, tuple, array.array, np.ndarray, bytes)):
+        ref_l, other_l = list(ref), list(other)
+        assert len(ref_l) == len(other_l), f"{where}: length {len(other_l)} != {len(ref_l)}"
+        for i, (a, b) in enumerate(zip(ref_l, other_l)):
+            assert_same(a, b, f"{where}[{i}]")
+        return
+    if isinstance(ref, float):
+        assert float(other) == ref, f"{where}: {other!r} != {ref!r}"
+        return
+    assert other == ref, f"{where}: {other!r} != {ref!r}"
+
+
+# --------------------------------------------------------------------------- schemas
+
+@pytest.mark.parametrize("type_name", sorted(set(TYPES.values())))
+def test_schema_text_has_rosbag2_layout(type_name):
+    text = mcap_io.message_definition(type_name)
+    pkg, _, name = type_name.split("/")
+    own = Path(mcap_io._share_dir(pkg)) / "msg" / f"{name}.msg"
+    # The text starts with the type's own .msg file, verbatim.
+    assert text.startswith(own.read_text())
+    blocks = text.split("\n" + "=" * 80 + "\n")
+    headers = [b.splitlines()[0] for b in blocks[1:]]
+    assert all(re.fullmatch(r"MSG: [a-z_]+/[A-Za-z0-9]+", h) for h in headers), headers
+    assert len(headers) == len(set(headers)), "a dependency is written twice"
+    # Delimiters are exactly 80 '=' on their own line; nested names are pkg/Type.
+    assert all(len(line) == 80 for line in text.splitlines() if line.startswith("=="))
+    assert "/msg/" not in text
+    # Every non-primitive field type has its block (closure of the dependencies).
+    bodies = [(pkg, blocks[0])] + [(h[5:].split("/")[0], b.split("\n", 1)[1])
+                                   for h, b in zip(headers, blocks[1:])]
+    for context, body in bodies:
+        for dep in mcap_io._msg_dependencies(body, context):
+            assert f"MSG: {dep}" in headers or dep == f"{pkg}/{name}"
+
+
+def test_schema_dependencies_of_pose_array():
+    text = mcap_io.message_definition("geometry_msgs/msg/PoseArray")
+    headers = re.findall(r"^MSG: (\S+)$", text, flags=re.M)
+    assert headers == ["geometry_msgs/Pose", "geometry_msgs/Point", "geometry_msgs/Quaternion",
+                       "std_msgs/Header", "builtin_interfaces/Time"]
+
+
+@pytest.mark.parametrize("introspect", [False, True])
+@pytest.mark.parametrize("type_name", sorted(set(TYPES.values())))
+def test_schema_hash_matches_rosidl(type_name, introspect):
+    """rosbags parses our schema text and computes its RIHS01 hash: it must equal
+    the hash rosidl generated (share/<pkg>/msg/<Type>.json), for the .msg-file text
+    and for the text generated from Python introspection (the fallback)."""
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+    text = mcap_io.message_definition(type_name, introspect=introspect)
+    store = get_typestore(Stores.EMPTY)
+    store.register(get_types_from_msg(text, type_name))
+    expected = mcap_io.type_hash(type_name)
+    assert expected is not None and expected.startswith("RIHS01_")
+    assert store.hash_rihs01(type_name) == expected
+
+
+def test_type_names():
+    assert mcap_io.canonical_type_name("geometry_msgs/PoseArray") == "geometry_msgs/msg/PoseArray"
+    assert mcap_io.type_name_of(PoseArray) == "geometry_msgs/msg/PoseArray"
+    with pytest.raises(ValueError, match="not understood"):
+        mcap_io.canonical_type_name("PoseArray")
+    with pytest.raises(LookupError, match="not importable"):
+        mcap_io.message_definition("no_such_msgs/msg/Thing")
+
+
+# --------------------------------------------------------------------------- QoS
+
+QOS_CASES = [
+    LATCHED,
+    QoSProfile(depth=10),
+    QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.BEST_EFFORT,
+               deadline=Duration(seconds=1, nanoseconds=5),
+               lifespan=Duration(nanoseconds=9_223_372_036_854_775_807),
+               liveliness=LivelinessPolicy.MANUAL_BY_TOPIC,
+               liveliness_lease_duration=Duration(seconds=3),
+               avoid_ros_namespace_conventions=True),
+]
+
+
+@pytest.mark.parametrize("qos", QOS_CASES)
+def test_qos_yaml_round_trip(qos):
+    text = mcap_io.qos_profiles_yaml(qos)
+    assert mcap_io.qos_from_yaml(text) == qos
+
+
+def test_qos_yaml_is_rosbag2_v9_format():
+    import yaml
+    text = mcap_io.qos_profiles_yaml([LATCHED, STREAM])
+    items = yaml.safe_load(text)
+    assert [list(i) for i in items] == [[
+        "history", "depth", "reliability", "durability", "deadline", "lifespan",
+        "liveliness", "liveliness_lease_duration", "avoid_ros_namespace_conventions"]] * 2
+    assert items[0]["durability"] == "transient_local" and items[0]["history"] == "keep_last"
+    assert items[0]["deadline"] == {"sec": 0, "nsec": 0}
+    inf = mcap_io.qos_profiles_yaml(QOS_CASES[2])
+    assert "sec: 9223372036\n    nsec: 854775807" in inf   # RMW_DURATION_INFINITE
+    # Metadata version 8 (integers) and Foxy's Fast DDS "infinity" are read too.
+    old = text.replace("keep_last", "1").replace("transient_local", "1")
+    assert mcap_io.qos_from_yaml(old).durability == DurabilityPolicy.TRANSIENT_LOCAL
+    foxy = text.replace("sec: 0\n    nsec: 0", "sec: 2147483647\n    nsec: 4294967295", 1)
+    assert mcap_io.qos_from_yaml(foxy).deadline.nanoseconds == 9_223_372_036_854_775_807
+    with pytest.raises(ValueError, match="durability 'sticky'"):
+        mcap_io.qos_from_yaml(text.replace("transient_local", "sticky"))
+
+
+def test_playback_qos_from_discovered_offer():
+    # What DDS discovery reports for a latched publisher: history unknown, depth 0.
+    offered = QoSProfile(history=HistoryPolicy.UNKNOWN, depth=0,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                         deadline=Duration(nanoseconds=9_223_372_036_854_775_807))
+    q = mcap_io.playback_qos(mcap_io.qos_profiles_yaml([offered, offered]))
+    assert q.history == HistoryPolicy.KEEP_LAST and q.depth == 10
+    assert q.durability == DurabilityPolicy.TRANSIENT_LOCAL
+    mixed = mcap_io.qos_profiles_yaml([offered, QoSProfile(depth=5)])
+    assert mcap_io.playback_qos(mixed).durability == DurabilityPolicy.VOLATILE
+    assert mcap_io.playback_qos("") == QoSProfile(depth=10)
+
+
+# --------------------------------------------------------------------------- round trip
+
+def test_round_trip_mcap_ros2(recording):
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    got = []
+    with open(recording.path, "rb") as f:
+        reader = make_reader(f, validate_crcs=True, decoder_factories=[DecoderFactory()])
+        header = reader.get_header()
+        assert header.profile == "ros2"
+        summary = reader.get_summary()
+        for schema, channel, message, decoded in reader.iter_decoded_messages(
+                log_time_order=False):
+            assert schema.encoding == "ros2msg" and channel.message_encoding == "cdr"
+            assert schema.name == TYPES[channel.topic]
+            got.append((channel.topic, decoded, message.log_time))
+    assert len(got) == len(recording.messages)
+    for (topic, ref, t), (g_topic, decoded, g_t) in zip(recording.messages, got):
+        assert (g_topic, g_t) == (topic, t)
+        assert_same(ref, decoded, topic)
+    # Chunked, zstd, indexed.
+    assert summary.chunk_indexes and all(c.compression == "zstd" for c in summary.chunk_indexes)
+    assert all(c.message_index_offsets for c in summary.chunk_indexes)
+    for ch in summary.channels.values():
+        meta = ch.metadata
+        expected = LATCHED if ch.topic == "/map" else STREAM
+        assert mcap_io.qos_from_yaml(meta["offered_qos_profiles"]) == expected
+        assert meta["topic_type_hash"] == mcap_io.type_hash(TYPES[ch.topic])
+
+
+def test_round_trip_rosbags(recording):
+    from rosbags.highlevel import AnyReader
+    from rosbags.interfaces import QosDurability
+    got = []
+    with AnyReader([Path(recording.path)]) as reader:
+        conns = {c.topic: c for c in reader.connections}
+        assert {t: c.msgtype for t, c in conns.items()} == TYPES
+        qos = conns["/map"].ext.offered_qos_profiles
+        assert len(qos) == 1 and qos[0].durability == QosDurability.TRANSIENT_LOCAL
+        assert qos[0].depth == 1
+        for conn, t, raw in reader.messages():
+            got.append((conn.topic, reader.deserialize(raw, conn.msgtype), t))
+    # rosbags yields in log-time order (ties in any order): same messages, same times.
+    times = [t for _, _, t in got]
+    assert times == sorted(times)
+    assert sorted((tp, t) for tp, _, t in got) == \
+        sorted((tp, t) for tp, _, t in recording.messages)
+    by_key = {}
+    for topic, decoded, t in got:
+        by_key.setdefault((topic, t), []).append(decoded)
+    for topic, ref, t in recording.messages:
+        assert_same(ref, by_key[(topic, t)].pop(0), topic)
+
+
+def test_iter_messages_and_info(recording):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")        # a complete file reads without a warning
+        got = list(mcap_io.iter_messages(recording.path))
+    assert [(m.topic, m.log_time_ns) for m in got] == \
+        [(tp, t) for tp, _, t in recording.messages]
+    assert all(m.type_name == TYPES[m.topic] for m in got)
+    from rclpy.serialization import deserialize_message
+    for m, (_, ref, _) in zip(got, recording.messages):
+        assert deserialize_message(m.data, type(ref)) == ref
+    only = list(mcap_io.iter_messages(recording.path, topics=["/map", "clock"],
+                                      start_ns=500 * MS))
+    assert {m.topic for m in only} == {"/clock"}          # the map is at t = 0
+    assert min(m.log_time_ns for m in only) == 500 * MS
+
+    info = mcap_io.read_info(recording.path)
+    assert info["complete"] and not info["truncated"] and info["summary_present"]
+    counts = {t: r["count"] for t, r in info["topics"].items()}
+    assert counts == {"/map": 1, "/clock": 30, "/pedestrians": 30, "/pedestrians/cloud": 30}
+    assert counts == recording.writer.counts
+    assert info["message_count"] == 91 and info["compression"] == ["zstd"]
+    assert info["start_ns"] == 0 and info["duration_ns"] == 29 * 50 * MS
+    assert info["schemas"] == sorted(TYPES.values())
+    assert info["metadata"]["ped_sim_ros"]["log_time_source"] == "sim"
+
+
+def test_cmd_info_prints_table(recording, capsys):
+    rc = mcap_io.cmd_info(SimpleNamespace(file=str(recording.path)))
+    out = capsys.readouterr().out
+    assert rc == 0
+    assert "Topic: /pedestrians | Type: geometry_msgs/msg/PoseArray | Count: 30" in out
+    assert "Messages:          91" in out and "Duration:          1.450000000s" in out
+    assert "zstd" in out and "complete" in out
+
+
+# --------------------------------------------------------------------------- chunking
+
+def test_chunks_bounded_in_log_time(tmp_path):
+    path = tmp_path / "long.mcap"
+    with McapWriter(path, chunk_size=1 << 20, max_chunk_duration=1.0) as w:
+        w.add_topic("/clock", "rosgraph_msgs/msg/Clock", STREAM)
+        for k in range(100):                         # 10 s of sim time, tiny messages
+            w.write("/clock", serialize_message(clock(k * 100 * MS)), k * 100 * MS)
+    from mcap.reader import make_reader
+    with open(path, "rb") as f:
+        chunks = make_reader(f).get_summary().chunk_indexes
+    # 1 MiB would hold all 100 messages: only the duration bound splits them.
+    assert len(chunks) >= 9
+    assert all(c.message_end_time - c.message_start_time < 1_000_000_000 for c in chunks)
+
+
+def test_idle_chunk_is_flushed_by_wall_time(tmp_path):
+    """A message written and then nothing: the background thread writes its chunk
+    after max_chunk_duration of wall time, so a hard kill would not lose it."""
+    path = tmp_path / "idle.mcap"
+    w = McapWriter(path, max_chunk_duration=0.2)
+    w.add_topic("/clock", "rosgraph_msgs/msg/Clock", STREAM)
+    w.write("/clock", serialize_message(clock(5)), 5)
+    found = []
+    deadline = time.monotonic() + 5.0
+    while not found and time.monotonic() < deadline:
+        found = list(mcap_io.iter_messages(path, on_problem=lambda _t: None))
+        time.sleep(0.02)
+    w.close()
+    assert [m.log_time_ns for m in found] == [5]
+
+
+def test_concurrent_writers_lose_nothing(tmp_path):
+    path = tmp_path / "threads.mcap"
+    w = McapWriter(path, chunk_size=2048)
+    w.add_topic("/a", "rosgraph_msgs/msg/Clock", STREAM)
+    w.add_topic("/b", "rosgraph_msgs/msg/Clock", STREAM)
+
+    def feed(topic):
+        for k in range(400):
+            w.write(topic, serialize_message(clock(k)), k)
+    threads = [threading.Thread(target=feed, args=(t,)) for t in ("/a", "/b")]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    w.close()
+    assert w.counts == {"/a": 400, "/b": 400}
+    info = mcap_io.read_info(path)
+    assert {t: r["count"] for t, r in info["topics"].items()} == {"/a": 400, "/b": 400}
+
+
+# --------------------------------------------------------------------------- damage
+
+@pytest.mark.parametrize("cut", [0.6, 0.85, "summary"])
+def test_truncated_file_yields_prefix(recording, tmp_path, cut, capsys):
+    from mcap.reader import make_reader
+    data = recording.path.read_bytes()
+    with open(recording.path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    # End of the data section: the last chunk and its message indexes.
+    end = max(c.chunk_start_offset + c.chunk_length + c.message_index_length
+              for c in summary.chunk_indexes)
+    n = end + 5 if cut == "summary" else int(end * cut)
+    path = tmp_path / "cut.mcap"
+    path.write_bytes(data[:n])
+    with pytest.warns(McapReadWarning, match=r"byte \d+"):
+        got = list(mcap_io.iter_messages(path))
+    expected = [(tp, t) for tp, _, t in recording.messages]
+    assert 0 < len(got) <= len(expected)
+    assert [(m.topic, m.log_time_ns) for m in got] == expected[:len(got)]
+    if cut == "summary":
+        assert len(got) == len(expected)
+    else:
+        assert len(got) < len(expected)
+    info = mcap_io.read_info(path)
+    assert info["truncated"] and not info["complete"]
+    assert info["message_count"] == len(got)
+    assert re.search(r"byte \d+", info["problem"])
+    rc = mcap_io.cmd_info(SimpleNamespace(file=str(path)))
+    err = capsys.readouterr().err
+    assert rc == 0 and "truncated or corrupt" in err and str(info["problem_offset"]) in err
+
+
+def test_corrupt_chunk_stops_with_its_offset(recording, tmp_path):
+    from mcap.reader import make_reader
+    with open(recording.path, "rb") as f:
+        chunks = make_reader(f).get_summary().chunk_indexes
+    bad = chunks[2]
+    data = bytearray(recording.path.read_bytes())
+    mid = bad.chunk_start_offset + bad.chunk_length // 2
+    data[mid:mid + 16] = bytes(16)                       # zero 16 bytes inside its data
+    path = tmp_path / "corrupt.mcap"
+    path.write_bytes(bytes(data))
+    problems = []
+    got = list(mcap_io.iter_messages(path, on_problem=problems.append))
+    assert len(problems) == 1
+    assert f"byte {bad.chunk_start_offset}" in problems[0] and "chunk" in problems[0]
+    # Exactly the messages of the chunks before the damaged one.
+    n_before = sum(1 for _, _, t in recording.messages if t <= chunks[1].message_end_time)
+    assert 0 < len(got) <= n_before and len(got) < len(recording.messages)
+
+
+def test_garbage_file_clear_error(tmp_path, capsys):
+    path = tmp_path / "garbage.mcap"
+    path.write_bytes(os.urandom(2000))
+    with pytest.raises(McapReadError, match="not an MCAP file"):
+        mcap_io.read_info(path)
+    with pytest.raises(McapReadError, match="not an MCAP file"):
+        list(mcap_io.iter_messages(path))
+    assert mcap_io.cmd_info(SimpleNamespace(file=str(path))) == 1
+    assert "not an MCAP file" in capsys.readouterr().err
+    empty = tmp_path / "empty.mcap"
+    empty.write_bytes(b"")
+    with pytest.raises(McapReadError, match="empty"):
+        mcap_io.read_info(empty)
+    assert mcap_io.cmd_info(SimpleNamespace(file=str(tmp_path / "missing.mcap"))) == 1
+
+
+def test_unknown_schema_skipped_with_warning(tmp_path):
+    from mcap.writer import Writer
+    path = tmp_path / "mixed.mcap"
+    with open(path, "wb") as f:
+        w = Writer(f)
+        w.start(profile="ros2", library="test")
+        good = w.register_schema("rosgraph_msgs/msg/Clock", "ros2msg",
+                                 mcap_io.message_definition("rosgraph_msgs/msg/Clock").encode())
+        js = w.register_schema("Thing", "jsonschema", b"{}")
+        alien = w.register_schema("alien_msgs/msg/Probe", "ros2msg", b"int32 x\n")
+        c_good = w.register_channel("/clock", "cdr", good)
+        c_js = w.register_channel("/json", "json", js)
+        c_alien = w.register_channel("/probe", "cdr", alien)
+        for k in range(3):
+            w.add_message(c_good, k, serialize_message(clock(k)), k)
+            w.add_message(c_js, k, b"{}", k)
+            w.add_message(c_alien, k, b"\x00\x01\x00\x00\x05\x00\x00\x00", k)
+        w.finish()
+    with pytest.warns(McapReadWarning, match="/json"):
+        got = list(mcap_io.iter_messages(path))
+    assert [m.topic for m in got] == ["/clock", "/probe"] * 3
+    with pytest.warns(McapReadWarning, match="alien_msgs/msg/Probe"):
+        got = list(mcap_io.iter_messages(path, topics=["/clock", "/probe"],
+                                         require_importable=True))
+    assert [m.topic for m in got] == ["/clock"] * 3
+
+
+# --------------------------------------------------------------------------- write errors
+
+def test_unwritable_path_clear_error(tmp_path):
+    with pytest.raises(McapWriteError, match="does not exist"):
+        McapWriter(tmp_path / "no" / "such" / "dir" / "x.mcap")
+    with pytest.raises(McapWriteError, match="is a directory"):
+        McapWriter(tmp_path)
+    if os.path.exists("/dev/full"):                       # ENOSPC on the first write
+        with pytest.raises(McapWriteError, match="(?i)no space"):
+            McapWriter("/dev/full")
+    with pytest.raises(ValueError, match="compression"):
+        McapWriter(tmp_path / "x.mcap", compression="gzip")
+
+
+def test_write_api_errors(tmp_path):
+    w = McapWriter(tmp_path / "x.mcap")
+    with pytest.raises(KeyError, match="add_topic"):
+        w.write("/nope", b"\x00\x01\x00\x00", 0)
+    w.add_topic("/clock", "rosgraph_msgs/msg/Clock", STREAM)
+    with pytest.raises(ValueError, match="was added as"):
+        w.add_topic("/clock", "geometry_msgs/msg/PoseArray", STREAM)
+    with pytest.raises(ValueError, match="uint64"):
+        w.write("/clock", serialize_message(clock(0)), -1)
+    w.close()
+    with pytest.raises(McapWriteError, match="closed"):
+        w.write("/clock", serialize_message(clock(0)), 0)
+
+
+DISK_FULL = textwrap.dedent("""
+    import resource, signal, sys
+    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)   # EFBIG instead of being killed
+    resource.setrlimit(resource.RLIMIT_FSIZE, (60000, 60000))
+    from ped_sim_ros.ros.mcap_io import McapWriter, McapWriteError
+    w = McapWriter(sys.argv[1], chunk_size=8192, compression="none")
+    w.add_topic("/blob", "std_msgs/msg/String", None)
+    blob = b"\\x00\\x01\\x00\\x00" + (1000).to_bytes(4, "little") + b"x" * 999 + b"\\x00"
+    try:
+        for k in range(1000):
+            w.write("/blob", blob, k)
+        w.close()
+    except McapWriteError as exc:
+        print("ERROR", exc)
+        print("WRITTEN", w.counts["/blob"])
+        sys.exit(3)
+""")
+
+
+def test_disk_full_mid_recording_never_looks_complete(tmp_path):
+    """The file size limit (RLIMIT_FSIZE) stands in for a full disk: the writer must
+    raise, and the file must read as a truncated prefix, not as a complete file."""
+    path = tmp_path / "full.mcap"
+    proc = subprocess.run([sys.executable, "-c", DISK_FULL, str(path)], capture_output=True,
+                          text=True, timeout=60)
+    assert proc.returncode == 3, proc.stdout + proc.stderr
+    assert "cut back to its last complete chunk" in proc.stdout
+    written = int(re.search(r"WRITTEN (\d+)", proc.stdout).group(1))
+    info = mcap_io.read_info(path)
+    assert not info["complete"] and info["truncated"]
+    # The readable prefix: every message of the complete chunks (8 per 8 KiB chunk),
+    # at most those accepted before the error.
+    assert 0 < info["message_count"] <= written
+    with pytest.warns(McapReadWarning):
+        got = list(mcap_io.iter_messages(path))
+    assert [m.log_time_ns for m in got] == list(range(len(got)))
+
+
+# --------------------------------------------------------------------------- bench
+
+def test_bench_record_small_counts():
+    res = mcap_io.bench_record(n_walkers=200, rate_hz=10, sim_seconds=2.0)
+    assert res["messages_given"] == 40 and res["messages_in_file"] == 40
+    assert res["drops"] == 0 and res["file_bytes"] > 0 and res["cpu_s"] > 0

@@ -1,0 +1,383 @@
+"""Recorder and player over real DDS on loopback (conftest: LOCALHOST, own domain).
+
+A test node publishes PoseArray and Clock streams and a latched OccupancyGrid; the
+recorder runs as a subprocess and is stopped by SIGINT, SIGTERM or SIGKILL; the file
+is read back; the player republishes it to subscribers. Waits are events or polling
+loops with deadlines, never fixed sleeps.
+"""
+from __future__ import annotations
+
+import itertools
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from types import SimpleNamespace
+
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+
+from geometry_msgs.msg import Point, Pose, PoseArray  # noqa: E402
+from nav_msgs.msg import OccupancyGrid  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.qos import DurabilityPolicy, QoSProfile  # noqa: E402
+from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+
+from ped_sim_ros.ros import mcap_io  # noqa: E402
+from ped_sim_ros.ros.player import PlayerNode  # noqa: E402
+
+LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+DEEP = QoSProfile(depth=500)                    # holds a whole test stream: nothing dropped
+N = 40
+MAX_CHUNK = 0.5                                 # recorder's max_chunk_duration (s)
+_ids = itertools.count()
+
+
+def quiet(_text):
+    pass
+
+
+def wait_for(pred, timeout, what):
+    """Poll ``pred`` every 20 ms until true; fail naming ``what`` after ``timeout`` s."""
+    deadline = time.monotonic() + timeout
+    while not pred():
+        if time.monotonic() > deadline:
+            pytest.fail(f"timed out after {timeout} s waiting for {what}")
+        time.sleep(0.02)
+
+
+@pytest.fixture(scope="module")
+def ros():
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node(f"record_replay_test_{os.getpid()}", context=ctx)
+    executor = SingleThreadedExecutor(context=ctx)
+    executor.add_node(node)
+    thread = threading.Thread(target=executor.spin, daemon=True)
+    thread.start()
+    yield SimpleNamespace(ctx=ctx, node=node, executor=executor)
+    executor.shutdown()
+    node.destroy_node()
+    rclpy.shutdown(context=ctx)
+    thread.join(timeout=5)
+
+
+def grid() -> OccupancyGrid:
+    m = OccupancyGrid()
+    m.header.frame_id = "map"
+    m.info.resolution = 0.5
+    m.info.width, m.info.height = 3, 2
+    m.info.origin.orientation.w = 1.0
+    m.data = [0, 100, -1, 0, 42, 100]
+    return m
+
+
+def peds(i: int) -> PoseArray:
+    m = PoseArray()
+    m.header.frame_id = "map"
+    m.header.stamp.sec = i
+    m.poses = [Pose(position=Point(x=0.5 * i, y=-float(i), z=0.0)) for _ in range(3)]
+    return m
+
+
+def clk(i: int) -> Clock:
+    m = Clock()
+    m.clock.sec, m.clock.nanosec = i // 10, (i % 10) * 100_000_000
+    return m
+
+
+class Feed:
+    """Publishers of one test: ``<prefix>/map`` (latched, published at once),
+    ``<prefix>/pedestrians`` and a clock topic."""
+
+    def __init__(self, node, clock_topic=None):
+        self.node = node
+        self.prefix = f"/rr{next(_ids)}_{os.getpid()}"
+        self.topics = {"map": f"{self.prefix}/map", "peds": f"{self.prefix}/pedestrians",
+                       "clock": clock_topic or f"{self.prefix}/clock"}
+        self.map_pub = node.create_publisher(OccupancyGrid, self.topics["map"], LATCHED)
+        self.ped_pub = node.create_publisher(PoseArray, self.topics["peds"], DEEP)
+        self.clock_pub = node.create_publisher(Clock, self.topics["clock"], DEEP)
+        self.map = grid()
+        self.map_pub.publish(self.map)       # before the recorder exists: latched
+        self.sent = 0
+        self.sent_at: list[float] = []
+
+    def publish(self, i: int) -> None:
+        self.ped_pub.publish(peds(i))
+        self.clock_pub.publish(clk(i))
+        self.sent_at.append(time.monotonic())
+        self.sent = i + 1
+
+    def matched(self) -> bool:
+        return all(p.get_subscription_count() >= 1
+                   for p in (self.map_pub, self.ped_pub, self.clock_pub))
+
+    def destroy(self) -> None:
+        for p in (self.map_pub, self.ped_pub, self.clock_pub):
+            self.node.destroy_publisher(p)
+
+
+def start_recorder(path, feed: Feed) -> subprocess.Popen:
+    topics = ", ".join(feed.topics.values())
+    cmd = [sys.executable, "-m", "ped_sim_ros.ros.recorder", "--ros-args",
+           "-p", f"output:={path}", "-p", f"topics:=[{topics}]",
+           "-p", f"max_chunk_duration:={MAX_CHUNK}", "-p", "discovery_period:=0.1"]
+    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def file_count(path) -> int:
+    if not os.path.exists(path) or os.path.getsize(path) < 30:
+        return 0
+    return sum(1 for _ in mcap_io.iter_messages(path, on_problem=quiet))
+
+
+def stop(proc: subprocess.Popen, sig) -> tuple[int, str]:
+    proc.send_signal(sig)
+    try:
+        out, _ = proc.communicate(timeout=20)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        out, _ = proc.communicate()
+        pytest.fail(f"process did not exit after signal {sig}:\n{out}")
+    return proc.returncode, out
+
+
+def record(ros, tmp_path, sig, clock_topic=None):
+    """Record N messages per stream plus the latched map, stop with ``sig``."""
+    feed = Feed(ros.node, clock_topic)
+    path = str(tmp_path / f"rec_{feed.prefix.strip('/')}.mcap")
+    proc = start_recorder(path, feed)
+    try:
+        wait_for(feed.matched, 30, "the recorder to subscribe to all three topics")
+        pace = threading.Event()                  # never set: wait() paces at 100 Hz
+        for i in range(N):
+            feed.publish(i)
+            pace.wait(0.01)
+        # Everything is on disk (chunks close within MAX_CHUNK) before the signal.
+        wait_for(lambda: file_count(path) == 2 * N + 1, 20, "all messages in the file")
+        rc, out = stop(proc, sig)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+        feed.destroy()
+    return SimpleNamespace(path=path, feed=feed, rc=rc, out=out)
+
+
+def check_file(rec):
+    info = mcap_io.read_info(rec.path)
+    assert info["complete"], info["problem"]
+    t = rec.feed.topics
+    counts = {k: info["topics"][v]["count"] for k, v in t.items()}
+    assert counts == {"map": 1, "peds": N, "clock": N}
+    assert info["topics"][t["map"]]["type"] == "nav_msgs/msg/OccupancyGrid"
+    # Offered QoS recorded as discovered: the map publisher was transient local.
+    assert mcap_io.qos_from_yaml(info["topics"][t["map"]]["qos"]).durability == \
+        DurabilityPolicy.TRANSIENT_LOCAL
+    got = {k: [] for k in t}
+    inverse = {v: k for k, v in t.items()}
+    for m in mcap_io.iter_messages(rec.path):
+        got[inverse[m.topic]].append(m)
+    types = {"map": OccupancyGrid, "peds": PoseArray, "clock": Clock}
+    decoded = {k: [deserialize_message(m.data, types[k]) for m in v] for k, v in got.items()}
+    assert decoded["map"] == [rec.feed.map]
+    assert decoded["peds"] == [peds(i) for i in range(N)]           # in order
+    assert decoded["clock"] == [clk(i) for i in range(N)]
+    logs = [m.log_time_ns for m in got["peds"]]
+    assert logs == sorted(logs)
+
+
+@pytest.fixture(scope="module")
+def sigint_recording(ros, tmp_path_factory):
+    # The real /clock topic: the replay test checks that the player replays it.
+    return record(ros, tmp_path_factory.mktemp("sigint"), signal.SIGINT, clock_topic="/clock")
+
+
+def test_sigint_finalises_file(sigint_recording):
+    assert sigint_recording.rc == 0, sigint_recording.out
+    check_file(sigint_recording)
+
+
+def test_sigterm_finalises_file(ros, tmp_path):
+    rec = record(ros, tmp_path, signal.SIGTERM)
+    assert rec.rc == 0, rec.out
+    check_file(rec)
+
+
+def test_sigkill_keeps_complete_chunks(ros, tmp_path):
+    feed = Feed(ros.node)
+    path = str(tmp_path / "killed.mcap")
+    proc = start_recorder(path, feed)
+    stop_pub = threading.Event()
+
+    def publish_loop():
+        for i in itertools.count():
+            feed.publish(i)
+            if stop_pub.wait(0.02):                       # ~50 Hz
+                return
+    pub_thread = threading.Thread(target=publish_loop, daemon=True)
+    try:
+        wait_for(feed.matched, 30, "the recorder to subscribe")
+        pub_thread.start()
+        # Record for a while: at least 3 chunk durations' worth on disk.
+        wait_for(lambda: file_count(path) > 2 * 50 * 3 * MAX_CHUNK, 20, "messages on disk")
+        t_kill = time.monotonic()
+        proc.kill()
+        proc.communicate(timeout=10)
+        stop_pub.set()
+        pub_thread.join(5)
+    finally:
+        stop_pub.set()
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+        feed.destroy()
+    info = mcap_io.read_info(path)
+    assert info["truncated"] and not info["complete"] and not info["summary_present"]
+    got = [deserialize_message(m.data, Clock)
+           for m in mcap_io.iter_messages(path, topics=[feed.topics["clock"]], on_problem=quiet)]
+    # A chunk is written at most MAX_CHUNK after its first message arrived, plus the
+    # writer's flush-poll period (MAX_CHUNK / 4) and loopback delivery (ms): every
+    # message published more than MAX_CHUNK + 0.5 s before the kill is on disk.
+    old = sum(1 for t in feed.sent_at if t < t_kill - MAX_CHUNK - 0.5)
+    assert old > 0
+    assert got[:old] == [clk(i) for i in range(old)]
+    assert got == [clk(i) for i in range(len(got))]        # a prefix, in order, no gap
+    maps = list(mcap_io.iter_messages(path, topics=[feed.topics["map"]], on_problem=quiet))
+    assert len(maps) == 1
+
+
+def test_replay_to_subscribers(ros, sigint_recording):
+    """Record -> replay (player_node subprocess, rate 2, looped) -> subscriber: same
+    messages, in order, paced by the log times; the map reaches a late subscriber."""
+    t = sigint_recording.feed.topics
+    got = {"peds": [], "clock": []}
+    arrived = {"peds": []}
+    lock = threading.Lock()
+
+    def on_peds(msg):
+        with lock:
+            got["peds"].append(msg)
+            arrived["peds"].append(time.monotonic())
+
+    def on_clock(msg):
+        with lock:
+            got["clock"].append(msg)
+    subs = [ros.node.create_subscription(PoseArray, t["peds"], on_peds, DEEP),
+            ros.node.create_subscription(Clock, "/clock", on_clock, DEEP)]
+    rate = 2.0
+    cmd = [sys.executable, "-m", "ped_sim_ros.ros.player", "--ros-args",
+           "-p", f"file:={sigint_recording.path}", "-p", f"rate:={rate}",
+           "-p", "loop:=true", "-p", "wait_for_subscribers:=1"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    late = None
+    try:
+        wait_for(lambda: len(got["peds"]) >= N and len(got["clock"]) >= N, 30,
+                 "the replayed messages")
+        with lock:
+            first_peds, first_clock = got["peds"][:N], got["clock"][:N]
+            span = arrived["peds"][N - 1] - arrived["peds"][0]
+        assert first_peds == [peds(i) for i in range(N)]
+        assert first_clock == [clk(i) for i in range(N)]
+        # Pacing: the recorded span (log times) divided by the rate. Unpaced
+        # publishing would take milliseconds; allow scheduling jitter both ways.
+        logs = [m.log_time_ns for m in mcap_io.iter_messages(
+            sigint_recording.path, topics=[t["peds"]])]
+        expected = (logs[-1] - logs[0]) / 1e9 / rate
+        assert expected > 0.05
+        assert 0.5 * expected <= span <= expected + 1.0
+        # A subscriber that joins after the map was replayed still gets it.
+        maps = []
+        late = ros.node.create_subscription(OccupancyGrid, t["map"], maps.append, LATCHED)
+        wait_for(lambda: maps, 15, "the latched map at a late subscriber")
+        assert maps[0] == sigint_recording.feed.map
+        rc, out = stop(proc, signal.SIGINT)
+        assert rc == 0, out
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+        for s in subs + ([late] if late else []):
+            ros.node.destroy_subscription(s)
+
+
+def test_cli_replay_plays_everything_and_exits(sigint_recording):
+    proc = subprocess.run([sys.executable, "-m", "ped_sim_ros.cli", "replay",
+                           sigint_recording.path, "--rate", "10"],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    assert f"replayed {2 * N + 1} messages" in proc.stderr
+
+
+def tap_file(path, chunk_size=1 << 20):
+    """A file as the in-process tap writes it: sim-time log times, no /clock topic."""
+    with mcap_io.McapWriter(path, chunk_size=chunk_size, time_source="sim") as w:
+        w.add_topic("/tap/map", "nav_msgs/msg/OccupancyGrid", LATCHED)
+        w.add_topic("/tap/pedestrians", "geometry_msgs/msg/PoseArray", DEEP)
+        w.write("/tap/map", serialize_message(grid()), 0)
+        for i in range(20):                                 # 0 .. 0.95 s, 20 Hz
+            w.write("/tap/pedestrians", serialize_message(peds(i)), i * 50_000_000)
+
+
+def test_player_start_offset_synthetic_clock(ros, tmp_path):
+    """In-process PlayerNode: --start skips the first 0.5 s but still publishes the
+    latched map; with no recorded /clock, /clock follows the log times."""
+    path = str(tmp_path / "tap.mcap")
+    tap_file(path)
+    got, clocks, maps = [], [], []
+    subs = [ros.node.create_subscription(PoseArray, "/tap/pedestrians", got.append, DEEP),
+            ros.node.create_subscription(Clock, "/clock", clocks.append, DEEP),
+            ros.node.create_subscription(OccupancyGrid, "/tap/map", maps.append, LATCHED)]
+    player = PlayerNode(file=path, rate=2.0, start=0.5, wait_for_subscribers=1,
+                        context=ros.ctx)
+    try:
+        assert player.synthetic_clock
+        player.start()
+        assert player.done.wait(20), "the player did not finish"
+        wait_for(lambda: len(got) >= 10 and maps, 10, "the replayed messages")
+        assert got == [peds(i) for i in range(10, 20)]       # log time >= 0.5 s
+        assert maps == [grid()]
+        wait_for(lambda: clocks, 5, "/clock")
+        ns = [c.clock.sec * 1_000_000_000 + c.clock.nanosec for c in clocks]
+        assert ns == sorted(ns)                               # time never runs back
+        assert 500_000_000 <= ns[0] and ns[-1] <= 950_000_000  # within the played span
+        assert player.published == 11
+    finally:
+        player.stop()
+        for s in subs:
+            ros.node.destroy_subscription(s)
+        player.destroy_node()
+
+
+def test_player_plays_prefix_of_truncated_file(ros, tmp_path):
+    path = tmp_path / "tap.mcap"
+    tap_file(path, chunk_size=1024)                          # a few messages per chunk
+    from mcap.reader import make_reader
+    with open(path, "rb") as f:
+        last = make_reader(f).get_summary().chunk_indexes[-1]
+    cut = tmp_path / "cut.mcap"                              # cut inside the last chunk
+    cut.write_bytes(path.read_bytes()[:last.chunk_start_offset + last.chunk_length // 2])
+    readable = sum(1 for _ in mcap_io.iter_messages(cut, on_problem=quiet))
+    assert 0 < readable < 21
+    player = PlayerNode(file=str(cut), rate=50.0, context=ros.ctx)
+    try:
+        assert not player.info["complete"]
+        player.start()
+        assert player.done.wait(20)
+        assert player.published == readable
+    finally:
+        player.stop()
+        player.destroy_node()
+
+
+def test_recorder_unwritable_output_exits_with_clear_error(tmp_path):
+    out = tmp_path / "missing_dir" / "x.mcap"
+    proc = subprocess.run([sys.executable, "-m", "ped_sim_ros.ros.recorder", "--ros-args",
+                           "-p", f"output:={out}"], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 1
+    assert "does not exist" in proc.stderr and str(out) in proc.stderr
