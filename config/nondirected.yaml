@@ -3,7 +3,7 @@
 # The paper gives no values for q, T, gamma, D: ours (docs/nondirected.md) give
 # D_crit = n q T / [gamma (1 + q n T / V_max)^2] = 0.01 * 1 * 1000 / (1 * 2^2) = 2.5,
 # and D = 1.75 = 0.7 D_crit, clearly below it: a system of major and minor trails
-# (top-5 % share of the markings 0.61 +- 0.10 over 4 seeds, control 0.068).
+# (top-5 % share of the markings 0.67 +- 0.08 over 16 seeds, control 0.068).
 #   ped-sim run config/nondirected.yaml --picture out/fig5.png
 #   ped-sim sweep-d                       (sweeps D around D_crit with these settings)
 name: nondirected

@@ -34,6 +34,8 @@ One time step (unit time step tau = 1, unit spacing a = 1 for the dynamics)
 
    Its heading becomes the direction of the step. D = 0 means "step to the strongest
    marking" (ties at random); D -> inf or q = 0 is a random walk among the view.
+   Reflecting boundary: view sites outside the lattice are dropped; if the whole view
+   is outside (facing a corner), the walker chooses among all its inside neighbours.
 2. Decay: V <- V exp(-1/T) at every site (durability T in steps).
 3. Production (delta term): every walker adds -q at its new site (with saturation
    V_max > 0: -q (1 + V/V_max), so that V stays above -V_max). ``visits`` counts it.
