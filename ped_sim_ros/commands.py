@@ -55,6 +55,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--scenario", default=None, help="lattice scenario (default nondirected)")
     p.add_argument("--seeds", type=int, default=3)
     p.add_argument("--plot", default="out/sweep_d.png")
+    p.add_argument("--d-values", type=float, nargs="+", default=None,
+                   help="diffusion constants to sweep (default: around the theory's D_crit)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_lazy("ped_sim_ros.lattice_study:cmd_sweep"))
 

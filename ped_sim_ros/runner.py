@@ -116,7 +116,8 @@ def cmd_run(args) -> int:
         return 2
     if scenario.model == "active_walker":
         from ped_sim_ros import lattice_study
-        res = lattice_study.run_lattice_scenario(scenario.path or scenario, picture=args.picture)
+        res = lattice_study.run_lattice_scenario(scenario.path or scenario, picture=args.picture,
+                                                 seed=args.seed)
         _report(args, res, scenario)
         return 0
     t0 = time.perf_counter()
