@@ -379,6 +379,18 @@ def test_idle_chunk_is_flushed_by_wall_time(tmp_path):
     assert [m.log_time_ns for m in found] == [5]
 
 
+def test_tap_adds_topics_on_first_use(tmp_path):
+    path = tmp_path / "tap.mcap"
+    with McapWriter(path, time_source="sim") as w:
+        for k in range(3):
+            w.tap("clock", "rosgraph_msgs/msg/Clock", STREAM, serialize_message(clock(k)), k)
+        w.tap("/map", "nav_msgs/msg/OccupancyGrid", LATCHED, serialize_message(occupancy(0)), 3)
+    assert w.counts == {"/clock": 3, "/map": 1}
+    info = mcap_io.read_info(path)
+    assert {t: r["count"] for t, r in info["topics"].items()} == w.counts
+    assert mcap_io.qos_from_yaml(info["topics"]["/map"]["qos"]) == LATCHED
+
+
 def test_concurrent_writers_lose_nothing(tmp_path):
     path = tmp_path / "threads.mcap"
     w = McapWriter(path, chunk_size=2048)

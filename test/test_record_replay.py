@@ -19,6 +19,7 @@ from types import SimpleNamespace
 import pytest
 
 rclpy = pytest.importorskip("rclpy")
+pytestmark = pytest.mark.ros
 
 from geometry_msgs.msg import Point, Pose, PoseArray  # noqa: E402
 from nav_msgs.msg import OccupancyGrid  # noqa: E402

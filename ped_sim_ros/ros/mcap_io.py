@@ -53,8 +53,9 @@ the file then has no summary and reads as truncated, never as complete.
 
 In-process tap (for the simulation node): ``McapWriter`` is thread safe; call
 :meth:`McapWriter.add_topic` (or :meth:`McapWriter.add_publisher`) once per
-publisher and :meth:`McapWriter.write` with the same bytes you ``publish()``, so the
-count recorded equals the count published (:attr:`McapWriter.counts`).
+publisher and :meth:`McapWriter.write` with the same bytes you ``publish()`` (or
+simply :meth:`McapWriter.tap`, which adds the topic on first use), so the count
+recorded equals the count published (:attr:`McapWriter.counts`).
 """
 from __future__ import annotations
 
@@ -73,7 +74,7 @@ import weakref
 import zlib
 from functools import lru_cache
 from pathlib import Path
-from typing import Any, Callable, Iterable, Iterator, NamedTuple, Sequence
+from typing import Any, Callable, Iterable, Iterator, NamedTuple
 
 __all__ = [
     "McapError", "McapWriteError", "McapReadError", "McapReadWarning",
@@ -718,6 +719,17 @@ class McapWriter:
             if self._chunk_bytes >= self.chunk_size or self._chunk_too_old(now):
                 self._flush_chunk()
 
+    def tap(self, topic: str, type_name: str, qos: Any, data: bytes, log_time_ns: int,
+            publish_time_ns: int | None = None) -> None:
+        """One call per published message, for ``SimNode(tap=writer.tap)``: adds the
+        topic on first use, then writes ``data`` at ``log_time_ns`` (the sim time of
+        the message); publish_time defaults to the wall time now."""
+        with self._lock:
+            if self._topic_name(topic) not in self._channels:
+                self.add_topic(topic, type_name, qos)
+            self.write(topic, data, log_time_ns,
+                       time.time_ns() if publish_time_ns is None else publish_time_ns)
+
     def flush(self) -> None:
         """Write the open chunk now (it is then safe against a hard kill)."""
         with self._lock:
@@ -1009,7 +1021,7 @@ class _Scan:
 
     def _inner(self, rec: bytes | memoryview, want: Callable[[int, int], bool] | None):
         """Schema/channel/message records inside a chunk (or at top level)."""
-        b = _Buf(rec)
+        b = _Buf(memoryview(rec))
         out = []
         while b.i < len(rec):
             op = b.u("B")
