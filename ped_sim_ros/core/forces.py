@@ -118,7 +118,7 @@ def cutoff_force_error(cutoff_b: float, V0: float, sigma: float) -> float:
 
 
 @njit(cache=True)
-def _forces_range(lo, hi, acc, pos, vel, edes, v0, tau, 
+def _forces_range(lo, hi, aorder, acc, pos, vel, edes, v0, tau, 
                         cell_start, pk, pid, gx0, gy0, gcell, gnx, gny, periodic, period,
                         V0, sigma, step_time, b_cut, cos_phi, c,
                         segs, seg_obj, bstart, bitems, bx0, by0, bcell, bnx, bny,
@@ -138,7 +138,12 @@ def _forces_range(lo, hi, acc, pos, vel, edes, v0, tau,
 
     This function computes rows lo..hi-1; the drivers below split the rows.
     """
-    for i in range(lo, hi):
+    maxc = 0
+    for k in range(cell_start.shape[0] - 1):
+        maxc = max(maxc, cell_start[k + 1] - cell_start[k])
+    buf = np.empty(maxc + 1, np.int64)
+    for ii in range(lo, hi):
+        i = aorder[ii]
         px = pos[i, 0]
         py = pos[i, 1]
         ex = edes[i, 0]
@@ -152,35 +157,37 @@ def _forces_range(lo, hi, acc, pos, vel, edes, v0, tau,
         ccx = min(max(ccx, 0), gnx - 1)
         ccy = min(max(ccy, 0), gny - 1)
         k = ccy * gnx + ccx
-        if True:
-            if True:
-                for jj in range(cell_start[k], cell_start[k + 1]):
-                    if pid[jj] == i:
-                        continue
-                    rx = px - pk[jj, 0]
-                    ry = py - pk[jj, 1]
-                    if periodic:
-                        if rx > 0.5 * period:
-                            rx -= period
-                        elif rx < -0.5 * period:
-                            rx += period
-                    sx = pk[jj, 2]
-                    sy = pk[jj, 3]
-                    # cheap reject: b <= b_c only inside the ellipse of semi-major axis
-                    # a = sqrt(b_c^2 + s^2/4) around the centre r_b + s/2
-                    cxr = rx - 0.5 * sx
-                    cyr = ry - 0.5 * sy
-                    if cxr * cxr + cyr * cyr > pk[jj, 4]:
-                        continue
-                    b, gbx, gby = ellipse_b_grad(rx, ry, sx, sy)
-                    if b > b_cut:
-                        continue
-                    m = V0 / sigma * math.exp(-b / sigma)
-                    fx = m * gbx
-                    fy = m * gby
-                    w = view_weight(ex, ey, fx, fy, cos_phi, c)
-                    ax += w * fx
-                    ay += w * fy
+        # Two passes over the candidates of alpha's cell: a branch-free filter that
+        # compacts the rows inside beta's ellipse box into ``buf`` (about a third of
+        # them), then the exact Eq7 on those only. The unpredictable branch of a
+        # one-pass loop cost half the kernel time (bench, 10,000 walkers).
+        m_ok = 0
+        for jj in range(cell_start[k], cell_start[k + 1]):
+            rx = px - pk[jj, 0]
+            ry = py - pk[jj, 1]
+            if periodic:
+                rx -= period * np.rint(rx / period)
+            cxr = rx - 0.5 * pk[jj, 2]
+            cyr = ry - 0.5 * pk[jj, 3]
+            buf[m_ok] = jj
+            m_ok += (cxr * cxr + cyr * cyr <= pk[jj, 4]) & (pid[jj] != i)
+        for q in range(m_ok):
+            jj = buf[q]
+            rx = px - pk[jj, 0]
+            ry = py - pk[jj, 1]
+            if periodic:
+                rx -= period * np.rint(rx / period)
+            sx = pk[jj, 2]
+            sy = pk[jj, 3]
+            b, gbx, gby = ellipse_b_grad(rx, ry, sx, sy)
+            if b > b_cut:
+                continue
+            m = V0 / sigma * math.exp(-b / sigma)
+            fx = m * gbx
+            fy = m * gby
+            w = view_weight(ex, ey, fx, fy, cos_phi, c)
+            ax += w * fx
+            ay += w * fy
         # robots: pedestrians with the robot's velocity and a body radius
         for r in range(rob_pos.shape[0]):
             rx = px - rob_pos[r, 0]
@@ -243,7 +250,7 @@ def _forces_range(lo, hi, acc, pos, vel, edes, v0, tau,
         acc[i, 1] = ay
 
 
-def _drive_parallel(pos, vel, edes, v0, tau, n,
+def _drive_parallel(aorder, pos, vel, edes, v0, tau, n,
                     cell_start, pk, pid, gx0, gy0, gcell, gnx, gny, periodic, period,
                     V0, sigma, step_time, b_cut, cos_phi, c,
                     segs, seg_obj, bstart, bitems, bx0, by0, bcell, bnx, bny,
@@ -251,19 +258,19 @@ def _drive_parallel(pos, vel, edes, v0, tau, n,
     nchunk = 32
     size = (n + nchunk - 1) // nchunk
     for ch in prange(nchunk):
-        _forces_range(ch * size, min(n, ch * size + size), acc, pos, vel, edes, v0, tau,
+        _forces_range(ch * size, min(n, ch * size + size), aorder, acc, pos, vel, edes, v0, tau,
                       cell_start, pk, pid, gx0, gy0, gcell, gnx, gny, periodic, period,
                       V0, sigma, step_time, b_cut, cos_phi, c, segs, seg_obj, bstart,
                       bitems, bx0, by0, bcell, bnx, bny, U0, R, wall_cutoff, rob_pos,
                       rob_vel, rob_radius, V0_robot)
 
 
-def _drive_serial(pos, vel, edes, v0, tau, n,
+def _drive_serial(aorder, pos, vel, edes, v0, tau, n,
                   cell_start, pk, pid, gx0, gy0, gcell, gnx, gny, periodic, period,
                   V0, sigma, step_time, b_cut, cos_phi, c,
                   segs, seg_obj, bstart, bitems, bx0, by0, bcell, bnx, bny,
                   U0, R, wall_cutoff, rob_pos, rob_vel, rob_radius, V0_robot, acc):
-    _forces_range(0, n, acc, pos, vel, edes, v0, tau,
+    _forces_range(0, n, aorder, acc, pos, vel, edes, v0, tau,
                   cell_start, pk, pid, gx0, gy0, gcell, gnx, gny, periodic, period,
                   V0, sigma, step_time, b_cut, cos_phi, c, segs, seg_obj, bstart,
                   bitems, bx0, by0, bcell, bnx, bny, U0, R, wall_cutoff, rob_pos,
