@@ -23,7 +23,8 @@ setup(
     ],
     package_data={package_name: ["py.typed"]},
     python_requires=">=3.10",
-    install_requires=["numpy", "numba", "mcap", "pyyaml", "matplotlib", "setuptools"],
+    install_requires=["numpy", "numba", "mcap>=1.6", "zstandard", "pyyaml", "matplotlib",
+                      "setuptools"],
     extras_require={
         "ros": [
             "ros-jazzy-rclpy",

@@ -49,6 +49,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--loop", action="store_true")
     p.add_argument("--topics", nargs="*", default=None, help="only these topics")
     p.add_argument("--start", type=float, default=0.0, help="skip the first S seconds")
+    p.add_argument("--delay", type=float, default=0.5,
+                   help="seconds to wait after creating publishers (discovery)")
+    p.add_argument("--wait-for-subscribers", type=int, default=0, metavar="N",
+                   help="wait until N subscribers matched each topic before playing")
     p.set_defaults(func=_lazy("ped_sim_ros.ros.player:cmd_replay"))
 
     p = sub.add_parser("sweep-d", help="non-directed trails: sweep the diffusion constant D")
