@@ -34,10 +34,10 @@ def _load(path):
 class Progress:
     """A one-line progress bar on a terminal (silent when stdout is not a TTY)."""
 
-    def __init__(self, total: float, label: str = "sim", stream=sys.stderr):
+    def __init__(self, total: float, label: str = "sim", stream=None):
         self.total = max(total, 1e-9)
         self.label = label
-        self.stream = stream
+        self.stream = stream = stream if stream is not None else sys.stderr
         self.tty = hasattr(stream, "isatty") and stream.isatty()
         self.t0 = time.perf_counter()
         self.last = 0.0

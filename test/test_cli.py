@@ -1,0 +1,55 @@
+"""The ``ped-sim`` command: every bundled scenario validates and runs headless."""
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from ped_sim_ros import cli
+from ped_sim_ros.scenario import list_bundled, load_scenario
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SOCIAL = [n for n in list_bundled() if load_scenario(n).model == "social_force"]
+
+
+@pytest.mark.parametrize("name", list_bundled())
+def test_check_prints_summary(name, capsys):
+    assert cli.main(["check", name]) == 0
+    out = capsys.readouterr().out
+    assert load_scenario(name).name in out
+
+
+@pytest.mark.parametrize("name", SOCIAL)
+def test_bundled_scenario_runs_headless_and_draws(name, tmp_path, capsys):
+    pic = tmp_path / f"{name}.png"
+    rc = cli.main(["run", name, "--headless", "--duration", "4", "--picture", str(pic),
+                   "--json"])
+    assert rc == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["sim_time"] == pytest.approx(4.0, abs=0.051)
+    assert res["walkers_total"] > 0
+    assert res["blocked_steps"] >= 0
+    # a real PNG, not an empty file
+    with open(pic, "rb") as f:
+        assert f.read(8) == b"\x89PNG\r\n\x1a\n"
+    assert pic.stat().st_size > 5000
+
+
+def test_malformed_scenario_is_one_clear_line_and_exit_2(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: x\nduration: 10\nworld: {bounds: [0, 0, 10, 10]}\n"
+                   "flows:\n  - name: a\n    source: {rect: [1, 1, 2, 2]}\n"
+                   "    goals: [{rect: [8, 8, 9, 9]}]\n    rate: -2\n")
+    out = subprocess.run([sys.executable, "-m", "ped_sim_ros.cli", "check", str(bad)],
+                         capture_output=True, text=True, cwd=ROOT)
+    assert out.returncode == 2
+    err = out.stderr.strip()
+    assert "Traceback" not in err
+    assert len(err.splitlines()) == 1
+    assert str(bad) in err and "flows[0].rate" in err and "expected" in err
+
+
+def test_bad_duration_refused(capsys):
+    assert cli.main(["run", "default", "--headless", "--duration", "-1"]) == 2
+    assert "--duration" in capsys.readouterr().err
