@@ -22,7 +22,7 @@ from . import forces
 from .neighbours import CellGrid
 from .params import SocialForceParams
 from .state import CrowdState
-from .world import BorderField, RouteField, grid_outline_segments
+from .world import BorderField, RouteField, bilinear_vector, grid_outline_segments
 
 # destination kinds in the numba tables
 _RECT, _CIRCLE, _DIRECTION = 0, 1, 2
@@ -481,22 +481,7 @@ def _desired(pos, dest, n, dkind, dparam, droute, rstack, rx0, ry0, rres, period
         py = pos[i, 1]
         r = droute[d]
         if r >= 0:
-            ny, nx = rstack.shape[1], rstack.shape[2]
-            fx = (px - rx0) / rres - 0.5
-            fy = (py - ry0) / rres - 0.5
-            c0 = int(math.floor(fx))
-            r0 = int(math.floor(fy))
-            tx = fx - c0
-            ty = fy - r0
-            sx = 0.0
-            sy = 0.0
-            for dr in range(2):
-                for dc in range(2):
-                    rr = min(max(r0 + dr, 0), ny - 1)
-                    cc = min(max(c0 + dc, 0), nx - 1)
-                    w = (tx if dc else 1.0 - tx) * (ty if dr else 1.0 - ty)
-                    sx += w * rstack[r, rr, cc, 0]
-                    sy += w * rstack[r, rr, cc, 1]
+            sx, sy = bilinear_vector(rstack[r], px, py, rx0, ry0, rres)
             nrm = math.sqrt(sx * sx + sy * sy)
             if nrm > 1e-6:
                 out[i, 0] = sx / nrm

@@ -424,25 +424,33 @@ def _direction_field(T, h):
 
 
 @njit(cache=True)
+def bilinear_vector(grad, px, py, x0, y0, h):
+    """Bilinear interpolation at (px, py) of a vector field grad (ny, nx, 2) sampled at
+    cell centres (clamped at the edges). Returns the raw (unnormalised) vector."""
+    ny, nx = grad.shape[0], grad.shape[1]
+    fx = (px - x0) / h - 0.5
+    fy = (py - y0) / h - 0.5
+    c0 = int(math.floor(fx))
+    r0 = int(math.floor(fy))
+    tx = fx - c0
+    ty = fy - r0
+    sx = 0.0
+    sy = 0.0
+    for dr in range(2):
+        for dc in range(2):
+            r = min(max(r0 + dr, 0), ny - 1)
+            c = min(max(c0 + dc, 0), nx - 1)
+            w = (tx if dc else 1.0 - tx) * (ty if dr else 1.0 - ty)
+            sx += w * grad[r, c, 0]
+            sy += w * grad[r, c, 1]
+    return sx, sy
+
+
+@njit(cache=True)
 def _lookup(pos, grad, x0, y0, h, out):
     """Bilinear interpolation of the direction field, renormalised."""
-    ny, nx = grad.shape[0], grad.shape[1]
     for i in range(pos.shape[0]):
-        fx = (pos[i, 0] - x0) / h - 0.5
-        fy = (pos[i, 1] - y0) / h - 0.5
-        c0 = int(math.floor(fx))
-        r0 = int(math.floor(fy))
-        tx = fx - c0
-        ty = fy - r0
-        sx = 0.0
-        sy = 0.0
-        for dr in range(2):
-            for dc in range(2):
-                r = min(max(r0 + dr, 0), ny - 1)
-                c = min(max(c0 + dc, 0), nx - 1)
-                w = (tx if dc else 1.0 - tx) * (ty if dr else 1.0 - ty)
-                sx += w * grad[r, c, 0]
-                sy += w * grad[r, c, 1]
+        sx, sy = bilinear_vector(grad, pos[i, 0], pos[i, 1], x0, y0, h)
         nrm = math.sqrt(sx * sx + sy * sy)
         if nrm > 1e-9:
             out[i, 0] = sx / nrm
