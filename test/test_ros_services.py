@@ -14,7 +14,7 @@ from ped_sim_ros.ros import services as sv
 from ped_sim_ros.ros.services import RequestError
 
 rclpy = pytest.importorskip("rclpy")
-from geometry_msgs.msg import PoseStamped  # noqa: E402
+from geometry_msgs.msg import PoseArray, PoseStamped  # noqa: E402
 from nav_msgs.msg import OccupancyGrid  # noqa: E402
 from nav_msgs.srv import GetPlan, SetMap  # noqa: E402
 from rcl_interfaces.msg import Parameter as ParameterMsg  # noqa: E402
@@ -305,10 +305,118 @@ def test_nan_never_published(node):
         node.publish_frame()
     finally:
         node._tap = None
-    from geometry_msgs.msg import PoseArray
     from rclpy.serialization import deserialize_message
     pa = deserialize_message(next(d for t, d in got if t.endswith("pedestrians")), PoseArray)
     xy = np.array([[p.position.x, p.position.y] for p in pa.poses])
     assert len(xy) == 2 and np.isfinite(xy).all()
     assert sorted(node.sim.state.id) == sorted([ids[0], ids[3]])
     assert node.stats["lost_nonfinite"] >= 2
+
+
+def test_robot_messages_to_world_velocity(node):
+    """Odometry twist is in child_frame_id (REP 105): rotated by the robot's yaw;
+    PoseStamped velocity is the difference of successive poses over their stamps."""
+    from nav_msgs.msg import Odometry
+    node.robots.clear()
+    od = Odometry()
+    od.header.frame_id, od.child_frame_id = "map", "base_link"
+    od.pose.pose.position.x, od.pose.pose.position.y = 3.0, 4.0
+    od.pose.pose.orientation.z = od.pose.pose.orientation.w = math.sqrt(0.5)   # yaw 90 deg
+    od.twist.twist.linear.x = 1.0                                            # forward
+    node._on_odometry("odom", od)
+    assert np.allclose(node.robots["odom"].vel, [0.0, 1.0], atol=1e-12)
+    od.child_frame_id = ""                                  # twist already in the map frame
+    node._on_odometry("odom", od)
+    assert np.allclose(node.robots["odom"].vel, [1.0, 0.0])
+    ps = PoseStamped()
+    ps.header.frame_id = "map"
+    ps.header.stamp.sec = 10
+    ps.pose.position.x = 1.0
+    node._on_robot_pose("pose", ps)
+    ps.header.stamp.nanosec = 200_000_000
+    ps.pose.position.x, ps.pose.position.y = 1.1, 3.0      # 3 m in 0.2 s: a teleport
+    node._on_robot_pose("pose", ps)
+    assert np.allclose(node.robots["pose"].vel, [0.0, 0.0])
+    ps.header.stamp.nanosec = 400_000_000
+    ps.pose.position.x, ps.pose.position.y = 1.3, 3.1
+    node._on_robot_pose("pose", ps)
+    assert np.allclose(node.robots["pose"].vel, [1.0, 0.5])
+    ps.header.frame_id = "odom"                             # wrong frame: ignored
+    ps.pose.position.x = 9.0
+    node._on_robot_pose("pose", ps)
+    assert node.robots["pose"].pos[0] == pytest.approx(1.3)
+    node._update_robots()
+    assert len(node.sim.robots_pos) == 2 and np.allclose(node.sim.robots_radius, 0.3)
+    node.robots.clear()
+    node._update_robots()
+    assert len(node.sim.robots_pos) == 0
+
+
+def captured(node, steps, stop=lambda got: False):
+    """Messages the node publishes in ``steps`` steps (or until ``stop(got)``)."""
+    got = []
+    node._tap = lambda topic, typ, qos, data, ns: got.append((topic, typ, data))
+    try:
+        for _ in range(steps):
+            node.step_once()
+            if stop(got):
+                break
+    finally:
+        node._tap = None
+    return got
+
+
+def test_trail_potential_published_with_a_fixed_mapping(node):
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import Image
+    node.reset()
+    r = node.set_parameters_atomically([Parameter("trail.enabled", value=True),
+                                        Parameter("trail.q", value=2.0)])
+    try:
+        assert r.successful and node.trail is not None
+        spawn(node, json.dumps({"source": {"rect": [1, 3, 3, 7]}, "count": 10, "goal": [18, 5]}))
+        # at trail_rate 1 Hz the second trail message is due 1 s after the first: stop
+        # right after it, so that the field still is the one published
+        got = captured(node, 40, lambda got: sum(t.endswith("/trail_potential_raw")
+                                                 for t, _, _ in got) == 2)
+        grids = [deserialize_message(d, OccupancyGrid) for t, _, d in got
+                 if t.endswith("/trail_potential")]
+        raws = [deserialize_message(d, Image) for t, _, d in got
+                if t.endswith("/trail_potential_raw")]
+        assert len(grids) == len(raws) == 2
+        g, img = grids[-1], raws[-1]
+        tf = node.trail
+        assert (g.info.height, g.info.width) == tf.shape and g.info.resolution == pytest.approx(
+            tf.resolution)
+        assert (g.info.origin.position.x, g.info.origin.position.y) == tf.origin
+        data = np.array(g.data, np.int8).reshape(tf.shape)
+        assert np.array_equal(data, tf.to_occupancy()) and data.max() > 0 and data.min() >= 0
+        field = np.frombuffer(bytes(img.data), "<f4").reshape(img.height, img.width)
+        assert img.encoding == "32FC1" and np.allclose(field, tf.field())
+        assert field.min() < 0                                         # footprints
+    finally:
+        node.set_parameters([Parameter("trail.enabled", value=False)])
+    assert node.trail is None
+
+
+def test_active_walker_model_in_the_node(node):
+    r = node.set_parameters_atomically([Parameter("model", value="active_walker"),
+                                        Parameter("lattice.size", value=[40, 40]),
+                                        Parameter("lattice.n_walkers", value=30)])
+    try:
+        assert r.successful and node.engine.kind == "active_walker"
+        t0 = node.time
+        got = captured(node, 5)
+        assert node.time == pytest.approx(t0 + 5 * node.engine.dt)
+        from rclpy.serialization import deserialize_message
+        pa = [deserialize_message(d, PoseArray) for t, _, d in got
+              if t.endswith("/pedestrians")]
+        assert len(pa) == 5 and all(len(m.poses) == 30 for m in pa)
+        grids = [deserialize_message(d, OccupancyGrid) for t, _, d in got
+                 if t.endswith("/trail_potential")]
+        assert grids and max(grids[-1].data) > 0                       # the markings
+        res, = spawn(node, [2.0, 5.0, 18.0, 5.0])
+        assert not res.successful and "fixed population" in res.reason
+    finally:
+        node.set_parameters([Parameter("model", value="social_force")])
+    assert node.engine.kind == "social_force" and node.time >= t0 + 5 * 1.0 - 1e-9

@@ -106,10 +106,16 @@ def _range_descriptor(description: str, lo=None, hi=None, read_only=False,
     return d
 
 
+#: Descriptions of dataclass fields that carry no metadata of their own.
+_FIELD_DOCS = {"enabled": "trail formation on: walkers leave footprints Q_a (prod) that "
+                          "decay with T (diffgl) and feel the force -grad V_tr; source "
+                          "[HMS94]"}
+
+
 def _field_descriptor(f) -> ParameterDescriptor:
     """A dataclass field (core.params style metadata) as a ROS parameter descriptor."""
     m = f.metadata
-    text = m.get("doc", "") or f.name
+    text = m.get("doc", "") or _FIELD_DOCS.get(f.name, f.name)
     unit = m.get("unit", "")
     if unit:
         text += f" [{unit}]"
@@ -1127,8 +1133,10 @@ class SimNode(Node):
         self._pending_deleted.append(ids)
         self._resets += 1
         t = self.engine.time
+        next_id = self.sim.state.next_id
         self.sim.drain_removed()
         self._build_sim(t0=t)
+        self.sim.state.next_id = next_id   # ids are never reused within a node's life
         if isinstance(self.engine, _LatticeEngine):
             self.engine = self._build_lattice(t)
         else:

@@ -68,13 +68,14 @@ def _sim_overrides(scenario, real_time_factor: float, seed):
 
 def run_system(scenario_path, duration: float | None = None, real_time_factor: float = 0.0,
                record: str | None = None, seed: int | None = None, on_progress=None,
-               scenario=None) -> dict:
+               scenario=None, namespace: str | None = None) -> dict:
     """Run a scenario through the ROS nodes in this process (see the module docstring).
 
     ``duration``: sim seconds (default: the scenario's). ``real_time_factor``: 0 = as
     fast as possible. ``on_progress(sim_seconds_done, duration, n_walkers)`` is called
     a few times per second. ``scenario``: an already loaded Scenario (then
-    ``scenario_path`` may be None).
+    ``scenario_path`` may be None). ``namespace``: both nodes' namespace (topics and
+    services move with it), e.g. to run beside another simulation in one ROS domain.
 
     Returns ``{"sim": Simulation, "trail": TrailField | None, "sim_time", "steps",
     "walkers_now", "walkers_total", "spawned", "refused", "frames", "published"
@@ -106,13 +107,14 @@ def run_system(scenario_path, duration: float | None = None, real_time_factor: f
     sim_node = scen_node = None
     executor = None
     try:
-        sim_node = SimNode(context=ctx, tap=writer.tap if writer else None,
+        ns = {"namespace": namespace} if namespace else {}
+        sim_node = SimNode(context=ctx, tap=writer.tap if writer else None, **ns,
                            parameter_overrides=_sim_overrides(scenario, real_time_factor, seed),
                            use_global_arguments=False)
         scen_overrides = [Parameter("seed", value=int(-1 if seed is None else seed))]
         scen_node = ScenarioNode(context=ctx, scenario=scenario,
                                  parameter_overrides=scen_overrides,
-                                 use_global_arguments=False)
+                                 use_global_arguments=False, **ns)
         executor = SingleThreadedExecutor(context=ctx)
         executor.add_node(sim_node)
         executor.add_node(scen_node)
@@ -172,36 +174,40 @@ def run_system(scenario_path, duration: float | None = None, real_time_factor: f
 
 
 # --------------------------------------------------------------------------- benchmark
-def _bench_subscriber(topics, ready, stop, queue, domain: str) -> None:
-    """Child process: raw subscriptions; reports [(topic, wall time, sim stamp ns)]."""
-    os.environ["ROS_DOMAIN_ID"] = domain
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+def _bench_listener(topics) -> None:
+    """Child process of bench_node: raw subscriptions to ``topics``; prints ``ready``,
+    spins until a line arrives on stdin, then prints JSON [[topic, wall time, sim
+    stamp ns, bytes], ...] of everything it received."""
+    import json
     import struct
+    import sys
 
     import rclpy
     from geometry_msgs.msg import PoseArray
+    from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import PointCloud2
     from visualization_msgs.msg import MarkerArray
     types = {"pedestrians": PoseArray, "pedestrians_cloud": PointCloud2,
              "pedestrian_markers": MarkerArray}
-    ctx = rclpy.Context()
-    rclpy.init(args=[], context=ctx)
+    ctx = _init_context()
     node = rclpy.create_node("ped_sim_bench_listener", context=ctx)
     got = []
 
     def cb(topic):
         def f(data):
-            sec, nsec = struct.unpack_from("<iI", data, 4)
+            sec, nsec = struct.unpack_from("<iI", data, 4)   # header.stamp after CDR header
             got.append((topic, time.time(), sec * 1_000_000_000 + nsec, len(data)))
         return f
     for t in topics:
         node.create_subscription(types[t], t, cb(t), 10, raw=True)
-    ready.set()
-    ex = rclpy.executors.SingleThreadedExecutor(context=ctx)
+    stop = threading.Event()
+    threading.Thread(target=lambda: (sys.stdin.readline(), stop.set()), daemon=True).start()
+    ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
+    print("ready", flush=True)
     while not stop.is_set():
         ex.spin_once(timeout_sec=0.05)
-    queue.put(got)
+    print(json.dumps(got), flush=True)
     node.destroy_node()
     rclpy.try_shutdown(context=ctx)
 
@@ -219,7 +225,9 @@ def bench_node(n_walkers: int = 10000, rate: float = 20.0, seconds: float = 10.0
     cost of a physics step and of a frame (encode + publish of all topics), and the
     CPU the node's process used (cores = CPU s / wall s).
     """
-    import multiprocessing as mp
+    import json
+    import subprocess
+    import sys
 
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
@@ -231,12 +239,11 @@ def bench_node(n_walkers: int = 10000, rate: float = 20.0, seconds: float = 10.0
     width = 50.0
     length = max(n_walkers / (density * width), 10.0)
     topics = ["pedestrians", "pedestrians_cloud"] + (["pedestrian_markers"] if markers else [])
-    domain = os.environ.get("ROS_DOMAIN_ID", "0")
-    mpc = mp.get_context("spawn")
-    ready, stop, queue = mpc.Event(), mpc.Event(), mpc.Queue()
-    child = mpc.Process(target=_bench_subscriber, args=(topics, ready, stop, queue, domain),
-                        daemon=True)
-    child.start()
+    env = dict(os.environ)
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    child = subprocess.Popen([sys.executable, "-m", "ped_sim_ros.ros.system", "listen",
+                              *topics], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                             text=True, env=env)
     ctx = _init_context()
     node = None
     try:
@@ -257,7 +264,8 @@ def bench_node(n_walkers: int = 10000, rate: float = 20.0, seconds: float = 10.0
             node.step_once()
         executor = SingleThreadedExecutor(context=ctx)
         executor.add_node(node)
-        ready.wait(60.0)
+        if child.stdout.readline().strip() != "ready":
+            raise RuntimeError("bench_node: the listener process did not start")
         t_end = time.monotonic() + 30.0
         pubs = {"pedestrians": node.pub_poses, "pedestrians_cloud": node.pub_cloud,
                 "pedestrian_markers": node.pub_markers}
@@ -279,9 +287,8 @@ def bench_node(n_walkers: int = 10000, rate: float = 20.0, seconds: float = 10.0
         ru1 = resource.getrusage(resource.RUSAGE_SELF)
         sim_dt = node.time - sim0
         s1 = dict(node.stats)
-        stop.set()
-        got = queue.get(timeout=30.0)
-        child.join(timeout=10.0)
+        out_text, _ = child.communicate("stop\n", timeout=60.0)
+        got = json.loads(out_text.strip().splitlines()[-1])
         steps = s1["steps"] - s0["steps"]
         frames = s1["frames"] - s0["frames"]
         cpu = (ru1.ru_utime + ru1.ru_stime) - (ru0.ru_utime + ru0.ru_stime)
@@ -303,12 +310,16 @@ def bench_node(n_walkers: int = 10000, rate: float = 20.0, seconds: float = 10.0
                                 and all(v >= 0.9 * rate for v in out["received_hz"].values()))
         return out
     finally:
-        stop.set()
-        if child.is_alive():
-            child.join(timeout=5.0)
-            if child.is_alive():
-                child.terminate()
+        if child.poll() is None:
+            child.kill()
+            child.wait(timeout=10.0)
         if node is not None:
             node.destroy_node()
         import rclpy
         rclpy.try_shutdown(context=ctx)
+
+
+if __name__ == "__main__":  # the benchmark's listener process
+    import sys
+    if len(sys.argv) > 1 and sys.argv[1] == "listen":
+        _bench_listener(sys.argv[2:])
