@@ -309,7 +309,10 @@ def main(args=None) -> None:
         except (ScenarioError, ValueError, OSError) as e:  # one clear line, no traceback
             print(f"scenario_node: {e}")
             raise SystemExit(2) from None
-        rclpy.spin(node)
+        while rclpy.ok() and node.state != "failed":
+            rclpy.spin_once(node, timeout_sec=0.1)
+        if node.state == "failed":
+            raise SystemExit(1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

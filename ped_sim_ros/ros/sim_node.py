@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import math
 import time
+import traceback
 from collections import defaultdict
 from dataclasses import dataclass, field, fields as dc_fields
 
@@ -275,7 +276,7 @@ class SimNode(Node):
                       "spawned": 0, "refused": 0, "lost_nonfinite": 0}
         self.sf_params = self._collect(SocialForceParams, "social_force")
         self.trail_params = self._collect(TrailParams, "trail")
-        self.world = World(tuple(p("world.bounds")), p("world.periodic_x"),
+        self.world = World(sv.check_bounds(p("world.bounds")), p("world.periodic_x"),
                            sv.parse_polylines(p("world.walls"), "world.walls", False),
                            sv.parse_polylines(p("world.obstacles"), "world.obstacles", True))
         if p("map_file"):
@@ -323,7 +324,6 @@ class SimNode(Node):
         self.run_until: float | None = None
         self._next_frame_t = self.engine.time
         self._next_trail_t = self.engine.time
-        self._next_paused_wall = 0.0
         self._dirty = True
         self._anchor()
         self._timer = None
@@ -444,6 +444,11 @@ class SimNode(Node):
             reason = str(e)
             self.get_logger().warning(f"parameter change refused: {reason}")
             return SetParametersResult(successful=False, reason=reason)
+        except Exception as e:
+            reason = f"internal error: {type(e).__name__}: {e}"
+            self.get_logger().error(f"parameter change refused: {reason}\n"
+                                    + traceback.format_exc())
+            return SetParametersResult(successful=False, reason=reason)
         return SetParametersResult(successful=True)
 
     def _apply_changes(self, c: dict) -> None:
@@ -562,11 +567,7 @@ class SimNode(Node):
         else:
             self.trail.set_params(tp)
 
-    def _set_world(self, world: World, skip=frozenset()) -> None:
-        """Replace the walls (and bounds); walkers now inside a wall are removed. The
-        world.* parameters are updated to match, except those in ``skip`` (being set by
-        the caller)."""
-        self.world = world
+    def _apply_world(self, world: World) -> None:
         sim = self.sim
         set_world = getattr(sim, "set_world", None)
         if set_world is not None:
@@ -576,6 +577,19 @@ class SimNode(Node):
             sim.bounds = tuple(float(v) for v in world.bounds)
             sim.periodic_x = bool(world.periodic_x)
             sim.set_walls(world.walls, world.obstacles, world.occupancy)
+
+    def _set_world(self, world: World, skip=frozenset()) -> None:
+        """Replace the walls (and bounds); walkers now inside a wall are removed. The
+        world.* parameters are updated to match, except those in ``skip`` (being set by
+        the caller). If the core refuses the new world, the old one is restored."""
+        old = self.world
+        try:
+            self._apply_world(world)
+        except ValueError as e:
+            self._apply_world(old)
+            raise RequestError(f"world: {e}") from None
+        self.world = world
+        sim = self.sim
         if sim.state.n:
             bad = ~sim.walkable(sim.state.pos, clearance=0.0)
             if bad.any():
@@ -777,9 +791,17 @@ class SimNode(Node):
         self._measure_rate(rtf)
 
     def step_once(self) -> None:
-        """One physics step, /clock, and the frame / trail messages that fall due."""
+        """One physics step, /clock, and the frame / trail messages that fall due. An
+        error in the physics pauses the simulation (logged); the node stays up."""
         t0 = time.perf_counter()
-        self.engine.step()
+        try:
+            self.engine.step()
+        except Exception as e:  # keep serving: the user can fix the world and resume
+            self.get_logger().error(f"physics step failed at sim time {self.time:.3f} s, "
+                                    f"simulation paused: {type(e).__name__}: {e}\n"
+                                    + traceback.format_exc())
+            self.set_paused(True)
+            return
         self.stats["steps"] += 1
         self.stats["step_s"] += time.perf_counter() - t0
         self._publish_clock()
@@ -1032,14 +1054,23 @@ class SimNode(Node):
                 ids, note = self.spawn(sv.spawn_from_parameter(prm, frame, limit))
                 response.results.append(SetParametersResult(
                     successful=True, reason=sv.format_ids(ids) + note))
-            except RequestError as e:
-                self._refuse("spawn", prm.name, e)
-                response.results.append(SetParametersResult(successful=False, reason=str(e)))
+            except Exception as e:
+                response.results.append(SetParametersResult(
+                    successful=False, reason=self._refuse("spawn", prm.name, e)))
         return response
 
-    def _refuse(self, service: str, item: str, err: Exception) -> None:
+    def _refuse(self, service: str, item: str, err: Exception) -> str:
+        """Log a refused request; returns the reason for the reply. A RequestError is
+        the caller's fault; anything else is ours (logged with its traceback)."""
         self.stats["refused"] += 1
-        self.get_logger().warning(f"{service} {item!r} refused: {err}")
+        if isinstance(err, RequestError):
+            reason = str(err)
+            self.get_logger().warning(f"{service} {item!r} refused: {reason}")
+        else:
+            reason = f"internal error: {type(err).__name__}: {err}"
+            self.get_logger().error(f"{service} {item!r} refused: {reason}\n"
+                                    + traceback.format_exc())
+        return reason
 
     def _on_spawn_walker(self, request, response):
         try:
@@ -1047,7 +1078,7 @@ class SimNode(Node):
                                               float(self._p("default_goal_radius")))
             ids, _ = self.spawn(spec)
             response.plan = self._plan(int(ids[0]), spec)
-        except RequestError as e:
+        except Exception as e:
             self._refuse("spawn_walker", "", e)
             response.plan = Path()
             response.plan.header.frame_id = self.frame_id
@@ -1120,9 +1151,9 @@ class SimNode(Node):
                                        f"(not live); removed {sv.format_ids(sorted(gone))}")
                 response.results.append(SetParametersResult(
                     successful=True, reason="removed " + sv.format_ids(ids)))
-            except RequestError as e:
-                self._refuse("remove", prm.name, e)
-                response.results.append(SetParametersResult(successful=False, reason=str(e)))
+            except Exception as e:
+                response.results.append(SetParametersResult(
+                    successful=False, reason=self._refuse("remove", prm.name, e)))
         return response
 
     def reset(self) -> int:
@@ -1189,7 +1220,10 @@ class SimNode(Node):
             self.get_logger().info(
                 "set_map: " + (f"{occ.width} x {occ.height} cells at {occ.resolution:g} m, "
                                f"world {list(bounds)}" if occ else "grid cleared"))
-        except (RequestError, ValueError) as e:
+        except ValueError as e:   # RequestError, or the core refusing the geometry
+            self._refuse("set_map", "", RequestError(str(e)))
+            response.success = False
+        except Exception as e:
             self._refuse("set_map", "", e)
             response.success = False
         return response
@@ -1218,7 +1252,11 @@ def main(args=None) -> None:
     rclpy.init(args=args)
     node = None
     try:
-        node = SimNode()
+        try:
+            node = SimNode()
+        except (RequestError, ValueError) as e:   # bad start-up parameters: one line
+            print(f"sim_node: {e}")
+            raise SystemExit(2) from None
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
