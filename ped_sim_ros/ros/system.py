@@ -80,7 +80,8 @@ def run_system(scenario_path, duration: float | None = None, real_time_factor: f
     Returns ``{"sim": Simulation, "trail": TrailField | None, "sim_time", "steps",
     "walkers_now", "walkers_total", "spawned", "refused", "frames", "published"
     (per topic), "recorded" (per topic, with ``record``), "real_time_factor_achieved",
-    "blocked_steps", "lost_nonfinite"}``. Raises RuntimeError when the scenario
+    "blocked_steps", "lost_nonfinite"}`` (+ ``"lattice"``: the LatticeModel, for
+    ``model: active_walker``). Raises RuntimeError when the scenario
     cannot be set up (a refused world, missing services).
     """
     from rclpy.executors import SingleThreadedExecutor
@@ -157,6 +158,8 @@ def run_system(scenario_path, duration: float | None = None, real_time_factor: f
             "blocked_steps": int(getattr(sim, "blocked_steps", 0)),
             "lost_nonfinite": sim_node.stats["lost_nonfinite"],
         }
+        if sim_node.engine.kind == "active_walker":
+            out["lattice"] = sim_node.engine.model   # the LatticeModel (walkers, field)
         if writer is not None:
             writer.flush()
             out["recorded"] = writer.counts
