@@ -166,6 +166,7 @@ def test_serial_and_parallel_kernels_agree():
     sim.add_walkers(xy[:200], sim.add_route([de]), vel=np.tile([1.0, 0.1], (200, 1)))
     sim.add_walkers(xy[200:], sim.add_route([dw]), vel=np.tile([-1.0, 0.0], (200, 1)))
     sim.parallel = True
+    sim.parallel_min = 0  # force the threaded kernel for this small crowd
     a = sim.compute_accelerations()
     sim.parallel = False
     b = sim.compute_accelerations()
@@ -290,6 +291,29 @@ def test_route_goes_around_a_wall():
     assert sim.state.n == 0, "walker did not arrive"
     assert np.array_equal(sim.drain_removed(), ids)
     assert sim.blocked_steps < 50
+
+
+def test_walker_on_the_axis_of_a_symmetric_block_gets_around_it():
+    """On the symmetry axis in front of a block both ways round are equally short; the
+    route must still pick one (no noise here to break the tie)."""
+    block = [[9, -1], [11, -1], [11, 1], [9, 1]]
+    sim = Simulation((0, -8, 20, 8), obstacles=[block], seed=0)
+
+    class Circle:
+        kind = "circle"
+        data = (18.0, 0.0, 0.5)
+    d = sim.add_destination(area=Circle(), radius=0.3)
+    sim.add_walkers([[2, 0]], sim.add_route([d]), v0=1.3)
+    for _ in range(int(40 / sim.params.dt)):
+        sim.step()
+        if sim.state.n == 0:
+            break
+    assert sim.state.n == 0, f"stuck at {sim.state.pos}"
+
+
+def test_too_short_periodic_world_is_refused_at_construction():
+    with pytest.raises(ValueError, match="periodic corridor"):
+        Simulation((0, 0, 4, 4), periodic_x=True)
 
 
 # ------------------------------------------------------------------ state

@@ -392,3 +392,15 @@ def test_world_segments_objects_and_blocked():
     assert segs.shape == (5, 4) and obj.tolist() == [0, 0, 1, 1, 1]
     b = s.world.blocked([[5, 4.5], [1, 1], [11, 5], [5, 0.05]], clearance=0.1)
     assert b.tolist() == [True, False, True, True]
+
+
+def test_exponent_floats_without_a_dot_are_numbers():
+    """PyYAML reads ``1e-3`` as a string (YAML 1.1); users write it as a number."""
+    from ped_sim_ros.scenario import scenario_from_dict, parse_yaml
+    data = parse_yaml("name: e\nduration: 1e1\nworld: {bounds: [0, 0, 10, 10]}\n"
+                      "social_force: {noise: 5e-2}\n"
+                      "flows:\n  - name: a\n    source: {rect: [1, 1, 2, 2]}\n"
+                      "    goals: [{rect: [8, 8, 9, 9]}]\n    rate: 1e-1\n", "<t>")
+    sc = scenario_from_dict(data)
+    assert sc.duration == 10.0 and sc.social_force.noise == 0.05
+    assert sc.flows[0].rate == 0.1

@@ -30,6 +30,7 @@ prefixes it with the file and the field path.
 from __future__ import annotations
 
 import math
+import re
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -786,6 +787,38 @@ def image_to_occupancy(gray: np.ndarray, alpha: np.ndarray | None, mode: str, ne
 _MAP_KEYS = ("image", "resolution", "origin", "negate", "occupied_thresh", "free_thresh")
 
 
+_YAML12 = None
+
+
+def yaml12_loader():
+    """A SafeLoader that also reads YAML 1.2 floats without a dot, such as ``1e-05``.
+
+    PyYAML follows YAML 1.1, where ``1e-05`` is a string; yaml-cpp (map_server) and
+    most writers treat it as a number, so a map file written elsewhere must load.
+    Built on first use (yaml loads lazily)."""
+    global _YAML12
+    if _YAML12 is None:
+        import yaml
+
+        class Yaml12FloatLoader(yaml.SafeLoader):
+            pass
+        Yaml12FloatLoader.add_implicit_resolver(
+            "tag:yaml.org,2002:float",
+            re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+            list("-+0123456789"))
+        _YAML12 = Yaml12FloatLoader
+    return _YAML12
+
+
+def _yaml_float(v) -> str:
+    """repr of a float that every YAML reader parses as a float (``1.0e-05``)."""
+    text = repr(float(v))
+    mant, _, exp = text.partition("e")
+    if exp and "." not in mant:
+        text = f"{mant}.0e{exp}"
+    return text
+
+
 def load_nav2_map(yaml_path) -> OccupancyMap:
     """Read a map_server map (YAML + image) exactly as Nav2's map_server does.
 
@@ -815,7 +848,7 @@ def load_nav2_map(yaml_path) -> OccupancyMap:
         raise MapError(yaml_path, "", "expected an existing Nav2 map YAML file",
                        "no such file")
     try:
-        doc = yaml.safe_load(yaml_path.read_text())
+        doc = yaml.load(yaml_path.read_text(), Loader=yaml12_loader())  # noqa: S506
     except yaml.YAMLError as e:
         mark = getattr(e, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark is not None else ""
@@ -930,7 +963,7 @@ def save_nav2_map(grid: OccupancyMap, yaml_path, mode: str = "trinary",
         f"image: {image}\n"
         f"mode: {mode}\n"
         f"resolution: {grid.resolution!r}\n"
-        f"origin: [{ox!r}, {oy!r}, {yaw!r}]\n"
+        f"origin: [{_yaml_float(ox)}, {_yaml_float(oy)}, {_yaml_float(yaw)}]\n"
         f"negate: 0\n"
         f"occupied_thresh: {thresholds[0]!r}\n"
         f"free_thresh: {thresholds[1]!r}\n")

@@ -22,7 +22,7 @@ from . import forces
 from .neighbours import CellGrid
 from .params import SocialForceParams
 from .state import CrowdState
-from .world import BorderField, RouteField, bilinear_vector, grid_outline_segments
+from .world import BorderField, RouteField, grid_outline_segments, route_direction
 
 # destination kinds in the numba tables
 _RECT, _CIRCLE, _DIRECTION = 0, 1, 2
@@ -74,9 +74,12 @@ class Simulation:
         if not (self.bounds[2] > self.bounds[0] and self.bounds[3] > self.bounds[1]):
             raise ValueError(f"bounds: expected xmin < xmax and ymin < ymax, got {bounds}")
         self.periodic_x = bool(periodic_x)
+        self._check_periodic(self.bounds, self.periodic_x)
         self.rng = np.random.default_rng(seed)
         self.seed = seed
         self.parallel = parallel
+        #: crowds smaller than this use the single-thread kernel even when parallel
+        self.parallel_min = 1000
         self.state = CrowdState()
         self.time = 0.0
         self.steps = 0
@@ -129,6 +132,36 @@ class Simulation:
         p = self.params
         reach = max(p.wall_cutoff, 0.6)  # >= the longest step, for the crossing guard
         self.borders = BorderField(self.segments, self.segment_objects, self.bounds, reach)
+
+    def set_world(self, bounds, walls=(), obstacles=(), occupancy=None,
+                  periodic_x: bool = False) -> None:
+        """Replace bounds, borders and periodicity at once (ROS parameters, SetMap);
+        checked before anything changes, so a refused world leaves the old one."""
+        b = tuple(float(v) for v in bounds)
+        if not (b[2] > b[0] and b[3] > b[1]):
+            raise ValueError(f"bounds: expected xmin < xmax and ymin < ymax, got {bounds}")
+        self._check_periodic(b, bool(periodic_x))
+        self.bounds = b
+        self.periodic_x = bool(periodic_x)
+        self._grid_key = None
+        self.set_walls(walls, obstacles, occupancy)
+
+    @property
+    def route_fields(self) -> list:
+        """The RouteField of each destination that has one (Destination.route indexes it)."""
+        return list(self._route_fields)
+
+    def _check_periodic(self, bounds, periodic_x: bool) -> None:
+        if not periodic_x:
+            return
+        p = self.params
+        s_max = p.max_speed_factor * p.speed_max * p.step_time
+        reach = forces.interaction_radius(p.cutoff, s_max)
+        length = bounds[2] - bounds[0]
+        if length < 2 * reach:
+            raise ValueError(
+                f"periodic corridor of length {length:g} m is shorter than twice the "
+                f"interaction reach ({reach:.2f} m): minimum image would miss partners")
 
     def set_walls(self, walls=(), obstacles=(), occupancy=None) -> None:
         """Replace the borders (ROS SetMap); route fields are recomputed."""
@@ -323,15 +356,7 @@ class Simulation:
         cell = forces.insertion_cell(p.cutoff)
         key = (cell, self.bounds, self.periodic_x)
         if self._grid_key != key:
-            if self.periodic_x:
-                s_max = p.max_speed_factor * p.speed_max * p.step_time
-                reach = forces.interaction_radius(p.cutoff, s_max)
-                length = self.bounds[2] - self.bounds[0]
-                if length < 2 * reach:
-                    raise ValueError(
-                        f"periodic corridor of length {length:g} m is shorter than twice "
-                        f"the interaction reach ({reach:.2f} m): minimum image would miss "
-                        "partners")
+            self._check_periodic(self.bounds, self.periodic_x)
             self._grid = CellGrid.covering(self.bounds, cell, self.periodic_x)
             self._grid_key = key
         return self._grid
@@ -348,7 +373,10 @@ class Simulation:
         start, pk, pid = forces.pack_by_ellipse(st.raw("pos"), st.raw("vel"), n, p.step_time,
                                                p.cutoff, g.x0, g.y0, g.cell, g.nx, g.ny,
                                                g.periodic_x, g.period)
-        kernel = forces.social_forces_parallel if self.parallel else forces.social_forces_serial
+        # Threads pay from about a thousand walkers on; below, their start-up costs more
+        # than they save (bench: 38 walkers 0.07 ms on one thread, ~1 ms on two).
+        use_threads = self.parallel and n >= self.parallel_min
+        kernel = forces.social_forces_parallel if use_threads else forces.social_forces_serial
         b = self.borders
         # visit walkers cell by cell: neighbours in a cell scan the same candidate list,
         # which then stays in cache (measured: -30 % kernel time at 10,000 walkers)
@@ -481,11 +509,10 @@ def _desired(pos, dest, n, dkind, dparam, droute, rstack, rx0, ry0, rres, period
         py = pos[i, 1]
         r = droute[d]
         if r >= 0:
-            sx, sy = bilinear_vector(rstack[r], px, py, rx0, ry0, rres)
-            nrm = math.sqrt(sx * sx + sy * sy)
-            if nrm > 1e-6:
-                out[i, 0] = sx / nrm
-                out[i, 1] = sy / nrm
+            gx, gy = route_direction(rstack[r], px, py, rx0, ry0, rres)
+            if gx != 0.0 or gy != 0.0:
+                out[i, 0] = gx
+                out[i, 1] = gy
                 continue
         qx, qy = _nearest_in_dest(px, py, k, dparam[d])
         dx = qx - px

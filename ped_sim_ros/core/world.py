@@ -415,7 +415,11 @@ def _direction_field(T, h):
                 cx = -(T[r, c + 1] - T[r, c - 1])
                 cy = -(T[r + 1, c] - T[r - 1, c])
                 nrm = math.sqrt(cx * cx + cy * cy)
-                if nrm > 0.0:
+                # |grad T| = nrm / 2h is 1 on a proper front; well below 1 the cell sits
+                # on a ridge where two ways are equally short (e.g. on the axis in front
+                # of a symmetric block) and the central difference points into the
+                # obstacle: keep the steepest-descent neighbour, which picks a side.
+                if nrm > h:
                     gx = cx / nrm
                     gy = cy / nrm
             g[r, c, 0] = gx
@@ -424,9 +428,12 @@ def _direction_field(T, h):
 
 
 @njit(cache=True)
-def bilinear_vector(grad, px, py, x0, y0, h):
-    """Bilinear interpolation at (px, py) of a vector field grad (ny, nx, 2) sampled at
-    cell centres (clamped at the edges). Returns the raw (unnormalised) vector."""
+def route_direction(grad, px, py, x0, y0, h):
+    """Unit direction at (px, py) from a direction field grad (ny, nx, 2) sampled at cell
+    centres: bilinear interpolation, renormalised. Where the four surrounding
+    directions disagree by more than 90 degrees (a ridge between two equally short
+    ways, where averaging would point straight at the obstacle between them) the
+    nearest cell's direction is taken instead. Returns (0, 0) where nothing is known."""
     ny, nx = grad.shape[0], grad.shape[1]
     fx = (px - x0) / h - 0.5
     fy = (py - y0) / h - 0.5
@@ -436,22 +443,33 @@ def bilinear_vector(grad, px, py, x0, y0, h):
     ty = fy - r0
     sx = 0.0
     sy = 0.0
+    split = False
     for dr in range(2):
         for dc in range(2):
             r = min(max(r0 + dr, 0), ny - 1)
             c = min(max(c0 + dc, 0), nx - 1)
             w = (tx if dc else 1.0 - tx) * (ty if dr else 1.0 - ty)
-            sx += w * grad[r, c, 0]
-            sy += w * grad[r, c, 1]
-    return sx, sy
+            gx, gy = grad[r, c, 0], grad[r, c, 1]
+            for dr2 in range(2):
+                for dc2 in range(2):
+                    r2 = min(max(r0 + dr2, 0), ny - 1)
+                    c2 = min(max(c0 + dc2, 0), nx - 1)
+                    if gx * grad[r2, c2, 0] + gy * grad[r2, c2, 1] < 0.0:
+                        split = True
+            sx += w * gx
+            sy += w * gy
+    if split:
+        r = min(max(r0 + (1 if ty >= 0.5 else 0), 0), ny - 1)
+        c = min(max(c0 + (1 if tx >= 0.5 else 0), 0), nx - 1)
+        sx, sy = grad[r, c, 0], grad[r, c, 1]
+    nrm = math.sqrt(sx * sx + sy * sy)
+    if nrm > 1e-9:
+        return sx / nrm, sy / nrm
+    return 0.0, 0.0
 
 
 @njit(cache=True)
 def _lookup(pos, grad, x0, y0, h, out):
-    """Bilinear interpolation of the direction field, renormalised."""
+    """Desired directions at pos from a route's direction field (``route_direction``)."""
     for i in range(pos.shape[0]):
-        sx, sy = bilinear_vector(grad, pos[i, 0], pos[i, 1], x0, y0, h)
-        nrm = math.sqrt(sx * sx + sy * sy)
-        if nrm > 1e-9:
-            out[i, 0] = sx / nrm
-            out[i, 1] = sy / nrm
+        out[i, 0], out[i, 1] = route_direction(grad, pos[i, 0], pos[i, 1], x0, y0, h)

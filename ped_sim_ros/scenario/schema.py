@@ -301,9 +301,14 @@ def _fmt(x: float) -> str:
 
 
 # --------------------------------------------------------------------------- loading
-class _UniqueKeyLoader(yaml.SafeLoader):
+def _yaml12_base():
+    from ped_sim_ros.core.geometry import yaml12_loader
+    return yaml12_loader()
+
+
+class _UniqueKeyLoader(_yaml12_base()):
     """SafeLoader that refuses a key given twice in one mapping (PyYAML keeps the last
-    silently, which hides typos)."""
+    silently, which hides typos) and reads YAML 1.2 floats such as ``1e-3``."""
 
 
 def _construct_mapping(loader, node, deep=False):
