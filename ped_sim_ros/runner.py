@@ -129,9 +129,12 @@ def cmd_run(args) -> int:
                   "blocked_steps": int(sim.blocked_steps)}
     else:
         from ped_sim_ros.ros.system import run_system
+        bar = Progress(float(args.duration or scenario.duration))
         out = run_system(scenario.path, duration=args.duration,
                          real_time_factor=args.real_time_factor, record=args.record,
-                         seed=args.seed)
+                         seed=args.seed,
+                         on_progress=lambda done, total, n: bar.update(done, f"{n} walkers"))
+        bar.close()
         sim = out.pop("sim")
         trail = out.pop("trail", None)
         result = {"scenario": scenario.name, "mode": "ros", **out}
