@@ -26,9 +26,9 @@ Discretisation
 * Production: each walker's stamp is evaluated at the cell centres where b <= ``cutoff``
   (default 1.5 m = 5 sigma, where V_a has fallen to e^-5 = 0.7 % of V0). The mass the
   truncation loses, ``stamp_mass_lost``, is 4.0 % for a standing walker and 1.6 % for a
-  walking one (s = 2.7 m). exp(-b/sigma) comes from a table of ``TABLE_SIZE`` + 1 values
-  on [0, cutoff] with linear interpolation: relative error <= (h/sigma)^2/8 = 3e-6 for
-  the defaults (h = cutoff / TABLE_SIZE), 2.5x faster than calling exp per cell.
+  walking one (s = 2.7 m). exp(-b/sigma) is evaluated as (Taylor_7(x/32))^32,
+  x = b/sigma <= ``POLY_MAX``: relative error < 1e-7, branch-free, so each row of the
+  stamp runs in SIMD lanes (30 % faster than a table, 2x faster than calling exp).
 * Time: the production Q(t_m) of step m is booked after the forces of step m were
   evaluated (the positions are snapshotted in the force hook), then the field decays by
   exp(-dt/T): after step m+1 the field is exp(-dt/T) [V_tr(t_m) + dt Q(t_m)] =
@@ -69,10 +69,13 @@ from .params import TrailParams
 
 #: ``raw`` is rescaled into the field when the global decay factor drops below this.
 RENORM_BELOW = 1e-100
-#: Intervals of the exp(-b/sigma) table on [0, cutoff].
-TABLE_SIZE = 2048
-#: Fewer bands than this and production runs serially (nothing to share between cores).
-MIN_PARALLEL_BANDS = 4
+#: Largest b/sigma (cutoff/sigma) for the polynomial exponential ``_exp_neg``; beyond,
+#: math.exp is called per cell.
+POLY_MAX = 10.0
+C3, C4, C5, C6, C7 = 1.0 / 6.0, 1.0 / 24.0, 1.0 / 120.0, 1.0 / 720.0, 1.0 / 5040.0
+#: Fewer stamping walkers than this and production runs on one core (starting the
+#: threads costs more than it saves; measured in ``trail_study.bench_trail``).
+PARALLEL_MIN_WALKERS = 1500
 
 
 def stamp_mass_lost(step: float, cutoff: float, sigma: float) -> float:
@@ -90,22 +93,17 @@ def stamp_mass_lost(step: float, cutoff: float, sigma: float) -> float:
     return float(1.0 - np.trapezoid(dens[m], b[m]) / tot)
 
 
-def footprint_table(sigma: float, cutoff: float, size: int = TABLE_SIZE) -> np.ndarray:
-    """exp(-b/sigma) at b = k cutoff/size, k = 0..size (the stamp's lookup table)."""
-    return np.exp(-np.linspace(0.0, cutoff, size + 1) / sigma)
-
-
 # --------------------------------------------------------------------------- kernels
 @njit(cache=True, fastmath=True)
-def _stamp_one(raw, x0, y0, res, periodic, px, py, sx, sy, bc, w, tab, fscale, tmp):
+def _stamp_one(raw, x0, y0, res, periodic, px, py, sx, sy, bc, w, inv_sigma, poly):
     """raw += w * exp(-b/sigma) at the cell centres with b(r - r_a; s) <= bc (Eq7, prod).
 
     The cells are found row by row from the ellipse b = bc itself (foci r_a and r_a + s,
     semi-axes A = sqrt(bc^2 + s^2/4) along s and bc across), so no cell outside the
-    stamp is visited; b is then computed exactly from the two focal distances.
+    stamp is visited; b is then computed exactly from the two focal distances. With
+    ``poly`` the exponential is ``_exp_neg`` (branch-free, the row loop vectorises).
     """
     H, W = raw.shape
-    M = tab.shape[0] - 1
     s2 = sx * sx + sy * sy
     A2 = bc * bc + 0.25 * s2
     sl = math.sqrt(s2)
@@ -126,7 +124,8 @@ def _stamp_one(raw, x0, y0, res, periodic, px, py, sx, sy, bc, w, tab, fscale, t
     hy = math.sqrt(A2 * uy * uy + bc * bc * ux * ux)
     r0 = max(int(math.ceil((cy - hy - y0) / res - 0.5)), 0)
     r1 = min(int(math.floor((cy + hy - y0) / res - 0.5)), H - 1)
-    fmax = M - 1e-9
+    hs = 0.5 * inv_sigma
+    hs32 = hs / 32.0
     for r in range(r0, r1 + 1):
         yc = y0 + (r + 0.5) * res
         Y = yc - cy
@@ -140,95 +139,125 @@ def _stamp_one(raw, x0, y0, res, periodic, px, py, sx, sy, bc, w, tab, fscale, t
         xb = cx + (-a1 + sd) / (2.0 * a2)
         c0 = int(math.ceil((xa - x0) / res - 0.5))
         c1 = int(math.floor((xb - x0) / res - 0.5))
-        if not periodic:
-            c0 = max(c0, 0)
-            c1 = min(c1, W - 1)
-        m = c1 - c0 + 1
-        if m <= 0:
-            continue
-        if m > W:
-            m = W
+        if c1 - c0 >= W:
+            c1 = c0 + W - 1
         yy = yc - py
         yy2 = yy * yy
         ys2 = (yy - sy) * (yy - sy)
-        xs = x0 + (c0 + 0.5) * res - px
-        for k in range(m):                 # branch-free: vectorises
-            xx = xs + k * res
-            d1 = math.sqrt(xx * xx + yy2)
-            d2 = math.sqrt((xx - sx) * (xx - sx) + ys2)
-            a = d1 + d2
-            qq = max(a * a - s2, 0.0)
-            tmp[k] = min(0.5 * math.sqrt(qq) * fscale, fmax)
         row = raw[r]
-        if periodic:
-            for k in range(m):
-                f = tmp[k]
-                j = int(f)
-                c = (c0 + k) % W
-                row[c] += w * (tab[j] + (f - j) * (tab[j + 1] - tab[j]))
-        else:
-            for k in range(m):
-                f = tmp[k]
-                j = int(f)
-                row[c0 + k] += w * (tab[j] + (f - j) * (tab[j + 1] - tab[j]))
+        # in a periodic world the interval may wrap: up to three pieces, each inside the
+        # grid, each at its own image (offset o*W columns)
+        for o in range(-1, 2) if periodic else range(0, 1):
+            lo = max(c0 - o * W, 0)
+            hi = min(c1 - o * W, W - 1)
+            if hi < lo:
+                continue
+            xs = x0 + (lo + o * W + 0.5) * res - px
+            if poly:
+                for k in range(hi - lo + 1):       # branch-free: runs in SIMD lanes
+                    xx = xs + k * res
+                    d1 = math.sqrt(xx * xx + yy2)
+                    d2 = math.sqrt((xx - sx) * (xx - sx) + ys2)
+                    a = d1 + d2
+                    u = hs32 * math.sqrt(max(a * a - s2, 0.0))   # b / (32 sigma)
+                    e = 1.0 - u * (1.0 - u * (0.5 - u * (C3 - u * (C4 - u * (
+                        C5 - u * (C6 - u * C7))))))
+                    e = e * e
+                    e = e * e
+                    e = e * e
+                    e = e * e
+                    row[lo + k] += w * (e * e)        # _exp_neg, written out
+            else:
+                for k in range(hi - lo + 1):
+                    xx = xs + k * res
+                    d1 = math.sqrt(xx * xx + yy2)
+                    d2 = math.sqrt((xx - sx) * (xx - sx) + ys2)
+                    a = d1 + d2
+                    row[lo + k] += w * math.exp(-hs * math.sqrt(max(a * a - s2, 0.0)))
 
 
-@njit(cache=True)
-def _assign_bands(pos, vel, ids, n, step_time, bc, origin, res, axis, band_rows, nb,
-                  stride, phase):
-    """Counting sort of the stamping walkers by the band where their stamp's box starts
-    (along rows for axis 0, columns for axis 1). Returns (items, start)."""
-    key = np.empty(n, np.int64)
-    counts = np.zeros(nb + 1, np.int64)
-    for i in range(n):
-        if stride > 1 and (phase + ids[i]) % stride != 0:
+@njit(cache=True, fastmath=True, inline="always")
+def _exp_neg(x):
+    """e^{-x} for 0 <= x <= POLY_MAX: (Taylor_7(x/32))^32; relative error < 1e-7."""
+    u = x * (1.0 / 32.0)
+    p = 1.0 - u * (1.0 - u * (0.5 - u * (1.0 / 6.0 - u * (1.0 / 24.0 - u * (
+        1.0 / 120.0 - u * (1.0 / 720.0 - u * (1.0 / 5040.0)))))))
+    p = p * p
+    p = p * p
+    p = p * p
+    p = p * p
+    return p * p
+
+
+def _production(raw, usage, x0, y0, res, periodic, spos, svel, sid, ns, step_time, bc,
+                w, inv_sigma, poly, stride, phase, axis, cpos, nc):
+    """One step of production (prod): the footprints of the ns snapshotted walkers
+    (``stride``: only those with (phase + id) % stride == 0), then the usage count of
+    the nc walkers at their new cells. Bands (module docstring) make the two prange
+    loops race-free: bands of one parity never touch the same cell."""
+    H, W = raw.shape
+    # --- bands: size >= the tallest stamp box along ``axis``
+    v2 = 0.0
+    for i in range(ns):
+        v2 = max(v2, svel[i, 0] ** 2 + svel[i, 1] ** 2)
+    smax = math.sqrt(v2) * step_time
+    band = int(math.ceil(2.0 * math.sqrt(bc * bc + 0.25 * smax * smax) / res)) + 2
+    extent = W if axis == 1 else H
+    nb = max(extent // band, 1)
+    origin = x0 if axis == 1 else y0
+    key = np.empty(ns, np.int64)
+    start = np.zeros(nb + 1, np.int64)
+    for i in range(ns):
+        if stride > 1 and (phase + sid[i]) % stride != 0:
             key[i] = -1
             continue
-        sx = vel[i, 0] * step_time
-        sy = vel[i, 1] * step_time
+        sx = svel[i, 0] * step_time
+        sy = svel[i, 1] * step_time
         A2 = bc * bc + 0.25 * (sx * sx + sy * sy)
         sl = math.sqrt(sx * sx + sy * sy)
-        ux, uy = (sx / sl, sy / sl) if sl > 0.0 else (1.0, 0.0)
+        ux = sx / sl if sl > 0.0 else 1.0
+        uy = sy / sl if sl > 0.0 else 0.0
         if axis == 0:
-            h = math.sqrt(A2 * uy * uy + bc * bc * ux * ux)
-            lo = pos[i, 1] + 0.5 * sy - h
+            lo = spos[i, 1] + 0.5 * sy - math.sqrt(A2 * uy * uy + bc * bc * ux * ux)
         else:
-            h = math.sqrt(A2 * ux * ux + bc * bc * uy * uy)
-            lo = pos[i, 0] + 0.5 * sx - h
-        k = int(math.floor((lo - origin) / res - 0.5)) // band_rows
+            lo = spos[i, 0] + 0.5 * sx - math.sqrt(A2 * ux * ux + bc * bc * uy * uy)
+        k = int(math.floor((lo - origin) / res - 0.5)) // band
         k = min(max(k, 0), nb - 1)
         key[i] = k
-        counts[k + 1] += 1
+        start[k + 1] += 1
     for k in range(nb):
-        counts[k + 1] += counts[k]
-    items = np.empty(counts[nb], np.int64)
-    fill = counts[:nb].copy()
-    for i in range(n):
+        start[k + 1] += start[k]
+    items = np.empty(start[nb], np.int64)
+    fill = start[:nb].copy()
+    for i in range(ns):
         k = key[i]
         if k >= 0:
             items[fill[k]] = i
             fill[k] += 1
-    return items, counts
+    # --- stamps: even bands in parallel, then odd bands
+    for parity in range(2):
+        nbp = (nb - parity + 1) // 2
+        for jb in prange(nbp):
+            j = 2 * jb + parity
+            for ii in range(start[j], start[j + 1]):
+                i = items[ii]
+                _stamp_one(raw, x0, y0, res, periodic, spos[i, 0], spos[i, 1],
+                           svel[i, 0] * step_time, svel[i, 1] * step_time, bc, w,
+                           inv_sigma, poly)
+    # --- usage: walker steps per cell, at the positions after the step
+    flat = usage.reshape(-1)
+    for i in range(nc):
+        c = int(math.floor((cpos[i, 0] - x0) / res))
+        r = int(math.floor((cpos[i, 1] - y0) / res))
+        if periodic:
+            c = c % W
+        if 0 <= r < H and 0 <= c < W:
+            flat[r * W + c] += 1
+    return start[nb]
 
 
-def _stamp_bands(raw, x0, y0, res, periodic, pos, vel, items, start, nb, parity,
-                 step_time, bc, w, tab, fscale):
-    """Stamp all walkers of the bands with index = parity (mod 2); bands of one parity
-    never write to the same cell (module docstring), so they run in parallel."""
-    W = raw.shape[1]
-    nbp = (nb - parity + 1) // 2
-    for jb in prange(nbp):
-        j = 2 * jb + parity
-        tmp = np.empty(W + 1)
-        for ii in range(start[j], start[j + 1]):
-            i = items[ii]
-            _stamp_one(raw, x0, y0, res, periodic, pos[i, 0], pos[i, 1],
-                       vel[i, 0] * step_time, vel[i, 1] * step_time, bc, w, tab, fscale,
-                       tmp)
-
-
-_stamp_bands_parallel = njit(parallel=True, cache=True)(_stamp_bands)
-_stamp_bands_serial = njit(cache=True)(_stamp_bands)
+_production_parallel = njit(parallel=True, cache=True)(_production)
+_production_serial = njit(cache=True)(_production)
 
 
 @njit(cache=True)
@@ -261,7 +290,8 @@ def _grad_cell(raw, r, c, res, periodic):
 @njit(cache=True)
 def _grad_at(raw, x0, y0, res, periodic, px, py):
     """Bilinear interpolation of the cell-centre gradients at (px, py); (0, 0, False)
-    outside the grid."""
+    outside the grid. Away from the edges the 4 x 4 block around the point is read
+    once (12 values); near an edge each corner's gradient is taken by ``_grad_cell``."""
     H, W = raw.shape
     fx = (px - x0) / res
     fy = (py - y0) / res
@@ -275,6 +305,27 @@ def _grad_at(raw, x0, y0, res, periodic, px, py):
     r0 = int(math.floor(fy))
     tx = fx - c0
     ty = fy - r0
+    if 1 <= c0 and c0 + 2 < W and 1 <= r0 and r0 + 2 < H:
+        h = 0.5 / res
+        # x-gradients at (r0, c0), (r0, c0+1), (r0+1, c0), (r0+1, c0+1)
+        a = raw[r0]
+        b = raw[r0 + 1]
+        gx00 = (a[c0 + 1] - a[c0 - 1]) * h
+        gx01 = (a[c0 + 2] - a[c0]) * h
+        gx10 = (b[c0 + 1] - b[c0 - 1]) * h
+        gx11 = (b[c0 + 2] - b[c0]) * h
+        lo = raw[r0 - 1]
+        hi = raw[r0 + 2]
+        gy00 = (b[c0] - lo[c0]) * h
+        gy01 = (b[c0 + 1] - lo[c0 + 1]) * h
+        gy10 = (hi[c0] - a[c0]) * h
+        gy11 = (hi[c0 + 1] - a[c0 + 1]) * h
+        w00 = (1.0 - tx) * (1.0 - ty)
+        w01 = tx * (1.0 - ty)
+        w10 = (1.0 - tx) * ty
+        w11 = tx * ty
+        return (w00 * gx00 + w01 * gx01 + w10 * gx10 + w11 * gx11,
+                w00 * gy00 + w01 * gy01 + w10 * gy10 + w11 * gy11, True)
     gx = 0.0
     gy = 0.0
     for dr in range(2):
@@ -345,14 +396,6 @@ def _cells_of(pos, n, x0, y0, res, H, W, periodic, out):
             out[i] = r * W + c
 
 
-@njit(cache=True)
-def _count_usage(usage, cells, n):
-    flat = usage.reshape(-1)
-    for i in range(n):
-        if cells[i] >= 0:
-            flat[cells[i]] += 1
-
-
 # --------------------------------------------------------------------------- field
 class TrailField:
     """The trail potential V_tr on a grid over ``bounds`` (see the module docstring).
@@ -376,7 +419,10 @@ class TrailField:
         self.periodic_x = bool(periodic_x)
         self.parallel = bool(parallel)
         self.params = params
-        self._snap = None
+        self._spos = np.empty((0, 2))
+        self._svel = np.empty((0, 2))
+        self._sid = np.empty(0, np.int64)
+        self._sn = 0
         self._build()
 
     # ------------------------------------------------------------ grid and params
@@ -400,16 +446,7 @@ class TrailField:
         self.usage = np.zeros((H, W), np.int64)
         self.scale = 1.0
         self.renormalisations = 0
-        self._table_key = None
-        self._table()
-
-    def _table(self) -> np.ndarray:
-        p = self.params
-        key = (p.sigma, p.cutoff)
-        if key != self._table_key:
-            self._tab = footprint_table(p.sigma, p.cutoff)
-            self._table_key = key
-        return self._tab
+        self._snap_step = None
 
     def set_params(self, params: TrailParams) -> bool:
         """Adopt new parameters (ROS parameter change). A new ``resolution`` rebuilds the
@@ -432,43 +469,43 @@ class TrailField:
         self.raw[:] = 0.0
         self.usage[:] = 0
         self.scale = 1.0
-        self._snap = None
+        self._snap_step = None
 
     # ------------------------------------------------------------ dynamics
-    def produce(self, pos, vel, n: int, dt: float, step_time: float, ids=None,
-                step_index: int = 0) -> None:
-        """Add the footprints of one step, dt * Q(r) = -dt q sum_a V_a{b[r - r_a]} (prod),
-        s_a = v_a * step_time. With ``stride`` k only walkers with
-        (step_index + id) % k == 0 stamp, with weight k*dt."""
+    def _run_production(self, pos, vel, ids, n, dt, step_time, step_index, cpos, nc):
         p = self.params
-        n = int(n)
-        if n <= 0 or p.q == 0.0:
-            return
-        pos = np.ascontiguousarray(pos, np.float64)
-        vel = np.ascontiguousarray(vel, np.float64)
-        k = p.stride
-        if ids is None:
-            ids = np.arange(n, dtype=np.int64)
-        ids = np.ascontiguousarray(ids, np.int64)
-        w = -p.q * p.V0 * dt * k / self.scale
+        if p.q == 0.0:
+            n = 0                     # nothing to stamp (q = 0: the plain model)
+        if n == 0 and nc == 0:
+            return 0
         H, W = self.shape
         axis = 1 if (W > H and not self.periodic_x) else 0
-        extent = W if axis == 1 else H
-        vmax = float(np.sqrt(np.max(vel[:n, 0] ** 2 + vel[:n, 1] ** 2)))
-        a_max = math.sqrt(p.cutoff ** 2 + 0.25 * (vmax * step_time) ** 2)
-        band = int(math.ceil(2.0 * a_max / self.resolution)) + 2
-        nb = max(extent // band, 1)
-        origin = self.origin[1] if axis == 0 else self.origin[0]
-        items, start = _assign_bands(pos, vel, ids, n, step_time, p.cutoff, origin,
-                                     self.resolution, axis, band, nb, k, int(step_index))
-        tab = self._table()
-        fscale = (tab.shape[0] - 1) / p.cutoff
-        kern = _stamp_bands_parallel if (self.parallel and nb >= MIN_PARALLEL_BANDS) \
-            else _stamp_bands_serial
+        w = -p.q * p.V0 * dt * p.stride / self.scale
+        stamping = n // p.stride
+        kern = _production_parallel if (self.parallel and stamping >= PARALLEL_MIN_WALKERS) \
+            else _production_serial
         x0, y0 = self.origin
-        for parity in (0, 1):
-            kern(self.raw, x0, y0, self.resolution, self.periodic_x, pos, vel, items,
-                 start, nb, parity, step_time, p.cutoff, w, tab, fscale)
+        return kern(self.raw, self.usage, x0, y0, self.resolution, self.periodic_x,
+                    pos, vel, ids, n, step_time, p.cutoff, w, 1.0 / p.sigma,
+                    p.cutoff / p.sigma <= POLY_MAX, p.stride, int(step_index), axis,
+                    cpos, nc)
+
+    def produce(self, pos, vel, n: int | None = None, dt: float = 0.05,
+                step_time: float = 2.0, ids=None, step_index: int = 0) -> int:
+        """Add the footprints of one step, dt * Q(r) = -dt q sum_a V_a{b[r - r_a]} (prod),
+        s_a = v_a * step_time. With ``stride`` k only walkers with
+        (step_index + id) % k == 0 stamp, with weight k*dt. Returns how many stamped."""
+        pos = np.ascontiguousarray(np.asarray(pos, np.float64).reshape(-1, 2))
+        vel = np.ascontiguousarray(np.asarray(vel, np.float64).reshape(-1, 2))
+        n = len(pos) if n is None else int(n)
+        if len(vel) < n:
+            raise ValueError(f"vel: expected {n} rows like pos, got {len(vel)}")
+        if not (np.all(np.isfinite(pos[:n])) and np.all(np.isfinite(vel[:n]))):
+            raise ValueError("pos, vel: expected finite numbers")
+        ids = np.arange(n, dtype=np.int64) if ids is None else \
+            np.ascontiguousarray(ids, np.int64)
+        return self._run_production(pos, vel, ids, n, dt, step_time, step_index,
+                                    np.zeros((0, 2)), 0)
 
     def decay(self, dt: float) -> None:
         """V_tr *= exp(-dt/T) (diffgl), as one multiplication of the global scale."""
@@ -487,15 +524,16 @@ class TrailField:
         n = int(n)
         if n <= 0:
             return
-        kern = _trail_force_parallel if (self.parallel and n >= 2000) else _trail_force_serial
+        kern = _trail_force_parallel if (self.parallel and n >= 4000) else _trail_force_serial
         x0, y0 = self.origin
-        kern(self.raw, self.scale, x0, y0, self.resolution, self.periodic_x,
-             np.ascontiguousarray(pos, np.float64), n, acc)
+        kern(self.raw, self.scale, x0, y0, self.resolution, self.periodic_x, pos, n, acc)
 
-    def count_usage(self, pos, n: int) -> None:
+    def count_usage(self, pos, n: int | None = None) -> None:
         """usage[cell] += 1 for the cell of each walker (walker steps per cell)."""
-        cells = self.cells_of(pos, n)
-        _count_usage(self.usage, cells, len(cells))
+        pos = np.ascontiguousarray(np.asarray(pos, np.float64).reshape(-1, 2))
+        n = len(pos) if n is None else int(n)
+        e = np.zeros((0, 2))
+        self._run_production(e, e, np.zeros(0, np.int64), 0, 0.0, 0.0, 0, pos, n)
 
     def cells_of(self, pos, n: int | None = None) -> np.ndarray:
         """Flat cell index row * W + col of each position (-1 outside the grid)."""
@@ -512,13 +550,17 @@ class TrailField:
         """Join ``sim``'s equation of motion: the force -grad V_tr (``sim.extra_forces``)
         and, after each step, production + decay + usage (``sim.post_step``). The
         trail follows ``self.params.enabled`` at every step (off: no force, frozen field).
+        A periodic world (``sim.periodic_x``) makes the grid wrap in x too (the grid is
+        rebuilt, empty, if the field was built for the other topology).
         """
-        if bool(getattr(sim, "periodic_x", False)) != self.periodic_x:
-            raise ValueError(f"trail: the simulation has periodic_x={sim.periodic_x} but "
-                             f"the trail field was built with periodic_x={self.periodic_x}")
         if tuple(float(v) for v in sim.bounds) != self.bounds:
             raise ValueError(f"trail: bounds {self.bounds} differ from the simulation's "
                              f"{tuple(sim.bounds)}")
+        periodic = bool(getattr(sim, "periodic_x", False))
+        if periodic != self.periodic_x:
+            # adopt the world's topology (x wraps in a periodic corridor); new grid
+            self.periodic_x = periodic
+            self._build()
         if self._force_hook in sim.extra_forces:
             return self
         sim.extra_forces.append(self._force_hook)
@@ -543,20 +585,28 @@ class TrailField:
         st = sim.state
         n = st.n
         self.add_force(st.raw("pos"), n, acc)
-        # the state of this step, whose footprints are booked after the step (intdar)
-        self._snap = (sim.steps, st.pos.copy(), st.vel.copy(), st.id.copy())
+        # this step's state, whose footprints are booked after the step (intdar, n >= 1)
+        if len(self._spos) < n:
+            cap = max(2 * len(self._spos), n, 64)
+            self._spos = np.empty((cap, 2))
+            self._svel = np.empty((cap, 2))
+            self._sid = np.empty(cap, np.int64)
+        self._spos[:n] = st.pos
+        self._svel[:n] = st.vel
+        self._sid[:n] = st.id
+        self._sn = n
+        self._snap_step = sim.steps
 
     def _post_hook(self, sim) -> None:
         if not self.params.enabled:
             return
-        snap = self._snap
-        if snap is not None and snap[0] == sim.steps - 1:
-            self.produce(snap[1], snap[2], len(snap[1]), sim.params.dt,
-                         sim.params.step_time, snap[3], snap[0])
-        self._snap = None
+        fresh = self._snap_step is not None and self._snap_step == sim.steps - 1
+        ns = self._sn if fresh else 0
+        self._snap_step = None
+        st = sim.state
+        self._run_production(self._spos, self._svel, self._sid, ns, sim.params.dt,
+                             sim.params.step_time, sim.steps - 1, st.raw("pos"), st.n)
         self.decay(sim.params.dt)
-        if sim.state.n:
-            self.count_usage(sim.state.raw("pos"), sim.state.n)
 
     # ------------------------------------------------------------ publishing
     def field(self) -> np.ndarray:
