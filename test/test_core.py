@@ -71,6 +71,14 @@ def test_border_force_is_minus_gradient(dx, dy):
     assert abs(fx - fdx) / scale < 1e-5 and abs(fy - fdy) / scale < 1e-5
 
 
+def test_polynomial_exponential_of_the_pair_loop():
+    """exp_neg (used so the pair loop vectorises) against math.exp over the whole range
+    the kernel uses, b/sigma in [0, b_c/sigma = 6.7], with margin to 10."""
+    worst = max(abs(forces.exp_neg(x) / math.exp(-x) - 1.0)
+                for x in np.linspace(0.0, 10.0, 20001))
+    assert worst < 1e-9
+
+
 def test_view_weight():
     # e = +x. A source straight ahead (force pointing back, -x) has weight 1 ...
     assert forces.view_weight(1.0, 0.0, -1.0, 0.0, math.cos(math.radians(100)), 0.5) == 1.0
