@@ -126,9 +126,9 @@ _VEC_MATH = {"reassoc", "contract", "arcp", "nsz", "afn"}
 def exp_neg(x):
     """exp(-x) for 0 <= x <= ~10 without a libm call, so loops around it vectorise:
     exp(-x) = (exp(-x/32))^32 with a degree-7 Taylor polynomial for exp(-x/32).
-    Relative error < 1e-9 for x <= b_c/sigma = 6.7 (the polynomial's remainder
-    (x/32)^8/8! times the 32-fold amplification of the squarings; test_core checks it
-    against math.exp)."""
+    Relative error < 1e-8 for x <= b_c/sigma = 6.7 and < 2e-7 up to 10 (the
+    polynomial's remainder (x/32)^8/8! times the 32-fold amplification of the
+    squarings; test_core checks it against math.exp)."""
     y = -x * (1.0 / 32.0)
     p = 1.0 + y * (1.0 + y * (0.5 + y * (1.0 / 6.0 + y * (1.0 / 24.0 + y * (
         1.0 / 120.0 + y * (1.0 / 720.0 + y * (1.0 / 5040.0)))))))
