@@ -118,7 +118,7 @@ def clipped_length(segments, centres, radius: float, step: float = 0.005) -> flo
 #: durability, so trails are reinforced before they fade); footprint range sigma = 1 m
 #: (with the repulsion's 0.3 m trails never reach each other: no way system changes);
 #: q (None: ``DEFAULT_Q``) below the collapse; 2500 s ~ 6 T; 0.5 m cells (sigma / 2);
-#: stride 4 (stamps 0.27 m apart, field error < 1e-3 for sigma = 1 m).
+#: stride 4 (stamps 0.27 m apart: field within 0.5 % of stride 1 along a trail).
 WAY_DEFAULTS = dict(a=30.0, rate=0.1, q=None, T=400.0, duration=2500.0, seed=1,
                     resolution=0.5, stride=4, step_time=2.0, source_radius=1.0,
                     goal_radius=1.0, goal_area=1.0, margin=6.0, sigma=1.0, cutoff=5.0)
@@ -887,14 +887,25 @@ def _bench_world(n: int, side: float, seed: int = 0, parallel: bool = True):
     return sim
 
 
-def _time_steps(sim, steps: int, repeats: int = 3) -> float:
-    """Median ms per step over ``repeats`` blocks of ``steps`` steps."""
+def _time_steps(sim, steps: int, repeats: int = 5) -> float:
+    """Best ms per step over ``repeats`` blocks of ``steps`` steps (the minimum: other
+    processes on a shared 2-core machine only ever add time)."""
     out = []
     for _ in range(repeats):
         t0 = time.perf_counter()
         sim.step(steps)
         out.append((time.perf_counter() - t0) / steps * 1e3)
-    return float(np.median(out))
+    return float(np.min(out))
+
+
+def _time_call(fn, reps: int, repeats: int = 5) -> float:
+    best = math.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for m in range(reps):
+            fn(m)
+        best = min(best, (time.perf_counter() - t0) / reps * 1e3)
+    return best
 
 
 def bench_trail(sizes=(1000, 10000), grid=(400, 400), strides=(1, 4, 8),
@@ -902,7 +913,8 @@ def bench_trail(sizes=(1000, 10000), grid=(400, 400), strides=(1, 4, 8),
     """ms per step of the plain model vs the same crowd with the trail field on a
     ``grid`` (cells of ``resolution`` m, so a hall of grid * resolution m), for each
     ``stride``; the production and force kernels alone; overhead %. Target (issue 4):
-    trails add at most 30 % to the plain step time."""
+    trails add at most 30 % to the plain step time. Times are the best of 5 blocks.
+    The same crowd (seed) with and without trails; q = 0.001 keeps the crowds alike."""
     H, W = grid
     if H != W:
         raise ValueError(f"grid: expected a square grid, got {grid}")
@@ -923,16 +935,10 @@ def bench_trail(sizes=(1000, 10000), grid=(400, 400), strides=(1, 4, 8),
             # the kernels alone, on this crowd
             st = sim.state
             acc = np.zeros((st.n, 2))
-            reps = max(5, steps // 2)
-            t0 = time.perf_counter()
-            for m in range(reps):
-                tf.produce(st.pos, st.vel, st.n, sim.params.dt, sim.params.step_time,
-                           st.id, m)
-            t_prod = (time.perf_counter() - t0) / reps * 1e3
-            t0 = time.perf_counter()
-            for _ in range(reps):
-                tf.add_force(st.raw("pos"), st.n, acc)
-            t_force = (time.perf_counter() - t0) / reps * 1e3
+            reps = max(5, steps // 4)
+            t_prod = _time_call(lambda m: tf.produce(
+                st.pos, st.vel, st.n, sim.params.dt, sim.params.step_time, st.id, m), reps)
+            t_force = _time_call(lambda m: tf.add_force(st.raw("pos"), st.n, acc), reps)
             rows.append({"section": "trail", "n": n, "grid": f"{H}x{W}",
                          "resolution_m": resolution, "stride": k,
                          "ms_per_step_plain": round(t_plain, 3),

@@ -61,6 +61,7 @@ frame.
 from __future__ import annotations
 
 import math
+import types
 
 import numpy as np
 from numba import njit, prange
@@ -73,9 +74,9 @@ RENORM_BELOW = 1e-100
 #: math.exp is called per cell.
 POLY_MAX = 10.0
 C3, C4, C5, C6, C7 = 1.0 / 6.0, 1.0 / 24.0, 1.0 / 120.0, 1.0 / 720.0, 1.0 / 5040.0
-#: Fewer stamping walkers than this and production runs on one core (starting the
-#: threads costs more than it saves; measured in ``trail_study.bench_trail``).
-PARALLEL_MIN_WALKERS = 1500
+#: From this many stamping walkers production runs on all cores (measured on 2 cores:
+#: 125 stamps 0.06 ms vs 0.10 ms on one; below, waking the threads is not worth it).
+PARALLEL_MIN_WALKERS = 100
 
 
 def stamp_mass_lost(step: float, cutoff: float, sigma: float) -> float:
@@ -256,8 +257,20 @@ def _production(raw, usage, x0, y0, res, periodic, spos, svel, sid, ns, step_tim
     return start[nb]
 
 
-_production_parallel = njit(parallel=True, cache=True)(_production)
-_production_serial = njit(cache=True)(_production)
+def _named(f, name):
+    """A copy of function f under another name: numba's on-disk cache is keyed by the
+    qualified name and line, so a parallel and a serial compilation of one Python
+    function would share (and overwrite) one cache entry."""
+    g = types.FunctionType(f.__code__.replace(co_name=name, co_qualname=name),
+                           f.__globals__, name, f.__defaults__, f.__closure__)
+    g.__qualname__ = name
+    g.__doc__ = f.__doc__
+    return g
+
+
+_production_parallel = njit(parallel=True, cache=True)(
+    _named(_production, "_production_parallel"))
+_production_serial = njit(cache=True)(_named(_production, "_production_serial"))
 
 
 @njit(cache=True)
@@ -353,8 +366,9 @@ def _trail_force(raw, scale, x0, y0, res, periodic, pos, n, acc):
             acc[i, 1] -= scale * gy
 
 
-_trail_force_parallel = njit(parallel=True, cache=True)(_trail_force)
-_trail_force_serial = njit(cache=True)(_trail_force)
+_trail_force_parallel = njit(parallel=True, cache=True)(
+    _named(_trail_force, "_trail_force_parallel"))
+_trail_force_serial = njit(cache=True)(_named(_trail_force, "_trail_force_serial"))
 
 
 @njit(cache=True)
