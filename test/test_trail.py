@@ -448,8 +448,62 @@ def test_bundled_scenarios_load_run_and_draw(tmp_path):
         out = ts.run_trail_scenario(str(root / f"{kind}.yaml"), duration=30.0,
                                     picture=str(tmp_path / f"{kind}.png"))
         assert out["kind"] == kind and out["walkers_total"] > 0
+        # the CLI's call: trail_metrics(scenario, sim, trail) of any run
+        tr = out["run"]
+        m = ts.trail_metrics(tr.scenario, tr.sim, tr.trail)
+        assert m["direct_m"] > m["minimal_m"] > 0 and "network_length_m" in m
         png = (tmp_path / f"{kind}.png").read_bytes()
         assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
         # the file is what write_way_yaml makes of the defaults
         again = ts.write_way_yaml(kind, str(tmp_path / f"{kind}.yaml"))
         assert Path(again).read_text() == (root / f"{kind}.yaml").read_text()
+
+
+def _detour_share(trail_passes: int, seed: int = 0) -> float:
+    """T3 of physics.md §7: a 2 x 1 m pillar in the way of 40 walkers (start y uniform in
+    5.4..6.6, pillar 5.5..6.5); share that pass it above. With ``trail_passes`` > 0 a trail
+    laid by that many earlier walkers bends over the pillar's top side."""
+    from ped_sim_ros.core.geometry import Area
+    bounds = (0, 0, 30, 12)
+    sim = Simulation(bounds, obstacles=[[[14, 5.5], [16, 5.5], [16, 6.5], [14, 6.5]]],
+                     seed=seed, parallel=False)
+    route = sim.add_route([sim.add_destination(area=Area.rect(28, 0.5, 29.5, 11.5),
+                                               radius=0.3)])
+    tp = TrailParams(enabled=True, q=0.0, T=1e6)        # no new prints: the laid trail only
+    tf = TrailField(tp, bounds)
+    if trail_passes:
+        layer = TrailField(tp.replace(q=0.02), bounds)
+        xs = np.arange(1, 29, 1.34 * 0.05)
+        ys = 6 + 1.3 * np.exp(-((xs - 15) / 4) ** 2)
+        vy = np.gradient(ys, xs) * 1.34
+        for _ in range(trail_passes):
+            for m, x in enumerate(xs):
+                layer.produce([[x, ys[m]]], [[1.34, vy[m]]], dt=0.05, step_time=2.0,
+                              step_index=m)
+        tf.raw[:] = layer.field64()
+    tf.attach(sim)
+    crossed = {}
+
+    def at_pillar(s):
+        st = s.state
+        for i, x, y in zip(st.id, st.pos[:, 0], st.pos[:, 1]):
+            if i not in crossed and x >= 15.0:
+                crossed[i] = y
+    sim.post_step.append(at_pillar)
+    rng = np.random.default_rng(seed)
+    for _ in range(40):
+        sim.add_walkers([[2.0, rng.uniform(5.4, 6.6)]], route, v0=1.3)
+        sim.step(40)
+    sim.step(400)
+    assert len(crossed) == 40
+    return float(np.mean(np.array(list(crossed.values())) > 6.0))
+
+
+def test_walkers_prefer_the_detour_with_a_trail():
+    """T3: without a trail the two detours round a pillar are taken about equally (the
+    route field splits the starts at y = 6: 0.5 +- 0.15 for 40 walkers, pilot 0.60); with
+    a trail of 20 passes (q = 0.02) over the top, >= 75 % go over the top (pilot 0.875)."""
+    plain = _detour_share(0)
+    trailed = _detour_share(20)
+    assert 0.35 <= plain <= 0.65
+    assert trailed >= 0.75 and trailed >= plain + 0.15
