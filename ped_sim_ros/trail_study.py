@@ -1066,8 +1066,10 @@ def write_way_yaml(kind: str, path: str, **kw) -> str:
         src = fl["source"]["circle"]
         g = fl["goals"][0]
         gk, gv = next(iter(g.items()))
-        lines.append(f"  - {{name: {fl['name']}, source: {{circle: [{', '.join(f(v) for v in src)}]}},"
-                     f" goals: [{{{gk}: [{', '.join(f(v) for v in gv)}]}}],\n"
+        s_txt = ", ".join(f(v) for v in src)
+        g_txt = ", ".join(f(v) for v in gv)
+        lines.append(f"  - {{name: {fl['name']}, source: {{circle: [{s_txt}]}},"
+                     f" goals: [{{{gk}: [{g_txt}]}}],\n"
                      f"     goal_radius: {f(fl['goal_radius'])}, on_arrival: remove, "
                      f"rate: {fl['rate']:g}, process: poisson}}")
     ent = ", ".join("[" + ", ".join(f(v) for v in p) + "]" for p in ws["entries"])
