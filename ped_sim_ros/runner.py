@@ -146,7 +146,19 @@ def cmd_run(args) -> int:
         except Exception as e:  # metrics are a bonus, never lose the run for them
             result["trail_error"] = str(e)
     if args.picture:
-        picture_of_run(args.picture, scenario, sim, trail)
+        if trail is not None:
+            # trail scenarios: the field in grey (paper Fig. 5 style), entries marked
+            from ped_sim_ros.trail_study import draw_trail_picture
+            entries = []
+            for f in scenario.flows:  # one mark per entry point (flows share sources)
+                c = tuple(np.round(np.asarray(f.source.center, float), 6))
+                if c not in entries:
+                    entries.append(c)
+            draw_trail_picture(sim, trail, args.picture, entries=entries,
+                               title=f"{scenario.name}: trail potential at "
+                                     f"t = {sim.time:.0f} s")
+        else:
+            picture_of_run(args.picture, scenario, sim, trail)
         result["picture"] = args.picture
     if args.record:
         result["record"] = args.record
