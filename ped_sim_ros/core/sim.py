@@ -97,6 +97,9 @@ class Simulation:
         self.extra_forces = []
         #: callables (sim) run after each step, e.g. the trail production Q_a (prod)
         self.post_step = []
+        #: callables (sim, edes) that modify the desired directions e_a in place, e.g. a
+        #: trail coupling through the desired direction (HKM97) instead of a force
+        self.direction_hooks = []
         self.removed_log: list[np.ndarray] = []  # ids removed since last drained
         self._obstacles = [np.asarray(o, float).reshape(-1, 2) for o in obstacles]
         self._walls = [np.asarray(w, float).reshape(-1, 2) for w in walls]
@@ -349,6 +352,8 @@ class Simulation:
         rx0, ry0, rres = (rf.x0, rf.y0, rf.res) if rf else (0.0, 0.0, 1.0)
         _desired(self.state.raw("pos"), self.state.raw("dest"), n, dkind, dparam, droute,
                  self._route_stack, rx0, ry0, rres, self.periodic_x, out)
+        for hook in self.direction_hooks:
+            hook(self, out)
         return out
 
     def _neighbour_grid(self) -> CellGrid:
