@@ -121,7 +121,8 @@ def clipped_length(segments, centres, radius: float, step: float = 0.005) -> flo
 #: stride 4 (stamps 0.27 m apart: field within 0.5 % of stride 1 along a trail).
 WAY_DEFAULTS = dict(a=30.0, rate=0.1, q=None, T=400.0, duration=2500.0, seed=1,
                     resolution=0.5, stride=4, step_time=2.0, source_radius=1.0,
-                    goal_radius=1.0, goal_area=1.0, margin=6.0, sigma=1.0, cutoff=5.0)
+                    goal_radius=1.0, goal_area=1.0, margin=6.0, sigma=1.0, cutoff=5.0,
+                    coupling="force", attractiveness=0.0, visibility=3.0, saturation=0.0)
 #: q of the bundled scenarios [P]: the largest sweep value at which no seed collapsed
 #: (docs/trails.md, table): the triangle collapses from 0.016, the square (whose
 #: diagonals cross in a four-trail junction) from 0.008.
@@ -174,7 +175,11 @@ def way_system_dict(kind: str = "triangle", **kw) -> dict:
         "social_force": {"step_time": float(o["step_time"])},
         "trail": {"enabled": True, "q": float(o["q"]), "T": float(o["T"]),
                   "resolution": float(o["resolution"]), "stride": int(o["stride"]),
-                  "sigma": float(o["sigma"]), "cutoff": float(o["cutoff"])},
+                  "sigma": float(o["sigma"]), "cutoff": float(o["cutoff"]),
+                  **({"coupling": "direction", "attractiveness": float(o["attractiveness"]),
+                      "visibility": float(o["visibility"])}
+                     if o["coupling"] == "direction" else {}),
+                  **({"saturation": float(o["saturation"])} if o["saturation"] else {})},
         "flows": flows,
         "metrics": {"way_system": {"kind": kind, "side": a,
                                    "entries": e.tolist(), "rate": float(o["rate"])}},
@@ -720,7 +725,9 @@ def trail_metrics(run, sim=None, trail=None) -> dict:
             raise ValueError("trail_metrics: expected a TrailRun, or (scenario, sim, trail)")
     f = trail.field64()
     out = {"time_s": round(float(sim.time), 3), "q": trail.params.q, "T": trail.params.T,
-           "stride": trail.params.stride,
+           "stride": trail.params.stride, "coupling": trail.params.coupling,
+           "attractiveness": trail.params.attractiveness,
+           "visibility": trail.params.visibility,
            "min_V_tr": float(f.min()) if f.size else 0.0,
            "walker_steps_counted": int(trail.usage.sum()),
            "cells_used": int((trail.usage > 0).sum())}
@@ -814,10 +821,14 @@ def draw_trail_picture(sim_or_run, trail: TrailField, path: str, entries=None,
 # --------------------------------------------------------------------------- sweep
 def q_sweep(kind: str = "triangle", qs=(0.001, 0.002, 0.004, 0.008, 0.012, 0.016, 0.024),
             seeds=(1, 2, 3), workers: int = 1, pictures: str | None = None,
-            **way) -> list[dict]:
-    """lambda (and the rest of ``trail_metrics``) for each q and seed of a way system.
+            key: str = "q", **way) -> list[dict]:
+    """lambda (and the rest of ``trail_metrics``) for each value of ``key`` (a
+    way-system setting: q, or attractiveness with coupling="direction") and seed.
     ``workers`` > 1 runs cases in parallel processes (one numba thread each)."""
-    jobs = [(kind, float(q), int(s), way, pictures) for q in qs for s in seeds]
+    if key not in WAY_DEFAULTS:
+        raise ValueError(f"key: expected a way-system setting ({sorted(WAY_DEFAULTS)}), "
+                         f"got {key!r}")
+    jobs = [(kind, key, float(q), int(s), way, pictures) for q in qs for s in seeds]
     if workers > 1:
         import os
         from concurrent.futures import ProcessPoolExecutor
@@ -828,14 +839,17 @@ def q_sweep(kind: str = "triangle", qs=(0.001, 0.002, 0.004, 0.008, 0.012, 0.016
 
 
 def _sweep_case(job) -> dict:
-    kind, q, seed, way, pictures = job
-    sc = way_system_scenario(kind, **{**way, "q": q, "seed": seed})
+    kind, key, q, seed, way, pictures = job
+    sc = way_system_scenario(kind, **{**way, key: q, "seed": seed})
     t0 = time.perf_counter()
-    pic = f"{pictures}/{kind}_q{q:g}_seed{seed}.png" if pictures else None
+    tag = "q" if key == "q" else "k" if key == "attractiveness" else key
+    pic = f"{pictures}/{kind}_{tag}{q:g}_seed{seed}.png" if pictures else None
     out = run_trail_scenario(sc, picture=pic)
     out.pop("run")
     out.pop("on_trail_share_full", None)
     out["seed"] = seed
+    out["sweep_key"] = key
+    out["sweep_value"] = q
     out["wall_s"] = round(time.perf_counter() - t0, 2)
     return out
 
@@ -845,13 +859,14 @@ def summarise_sweep(rows) -> list[dict]:
     collapsed, contacts per walker and speed."""
     by_q: dict[float, list] = {}
     for r in rows:
-        by_q.setdefault(r["q"], []).append(r)
+        by_q.setdefault(r.get("sweep_value", r["q"]), []).append(r)
     out = []
     for q in sorted(by_q):
         rs = by_q[q]
         ok = [r for r in rs if r.get("collapsed_at_s") is None]
         lam = [r["lambda"] for r in ok]
-        out.append({"kind": rs[0]["kind"], "q": q, "seeds": len(rs),
+        out.append({"kind": rs[0]["kind"], rs[0].get("sweep_key", "q"): q,
+                    "seeds": len(rs),
                     "collapsed": len(rs) - len(ok),
                     "trail_force_scale": rs[0]["trail_force_scale"],
                     "lambda_mean": round(float(np.mean(lam)), 4) if lam else None,
@@ -956,7 +971,11 @@ def main(argv=None) -> int:
     sub = p.add_subparsers(dest="cmd", required=True)
     s = sub.add_parser("sweep", help="lambda against q over seeds")
     s.add_argument("--kind", choices=KINDS, default="triangle")
-    s.add_argument("--q", default="0.001,0.002,0.004,0.008,0.012,0.016,0.024")
+    s.add_argument("--q", default="0.001,0.002,0.004,0.008,0.012,0.016,0.024",
+                   help="values of --key")
+    s.add_argument("--key", default="q",
+                   help="setting to sweep: q, or attractiveness (with --set "
+                        "coupling=direction)")
     s.add_argument("--seeds", default="1,2,3")
     s.add_argument("--workers", type=int, default=2)
     s.add_argument("--pictures", default=None, help="directory for one picture per run")
@@ -977,9 +996,11 @@ def main(argv=None) -> int:
         way = {}
         for kv in a.set:
             k, _, v = kv.partition("=")
-            way[k] = float(v) if k not in ("stride", "seed") else int(v)
+            way[k] = v if k == "coupling" else \
+                float(v) if k not in ("stride", "seed") else int(v)
         rows = q_sweep(a.kind, [float(x) for x in a.q.split(",")],
-                       [int(x) for x in a.seeds.split(",")], a.workers, a.pictures, **way)
+                       [int(x) for x in a.seeds.split(",")], a.workers, a.pictures,
+                       key=a.key, **way)
         if a.json:
             with open(a.json, "w") as fh:
                 json.dump(rows, fh, indent=1, default=str)

@@ -180,9 +180,42 @@ class TrailParams(_Validated):
         "(prod, diffgl)", 0.0, 1e12,
         doc="reference strength of the OccupancyGrid mapping: "
             "value = round(100 min(1, -V_tr / V_ref)); fixed, never a per-frame rescale"))
+    coupling: str = field(default="force", metadata={
+        "unit": "", "symbol": "", "choices": ("force", "direction"),
+        "source": "force: [HMS94] V_tot = V_B + V_int + V_tr; direction: [HKM97, HSKM97] "
+                  "e_a ~ e_a^0 + grad V_tr (later formulation)",
+        "doc": "how trails act on walkers: 'force' adds -grad V_tr to the acceleration "
+               "(HMS94); 'direction' turns the desired direction, e_a = [e_a^0 + "
+               "attractiveness * grad G_vis] / |...|, G_vis = visibility-smoothed "
+               "-V_tr / (q T V0) (HKM97), no trail force"})
+    attractiveness: float = field(default=0.0, metadata=_meta(
+        "m", "kappa", "[HKM97] relative attractiveness of trails; value free [P] "
+        "(docs/trails.md, direction coupling)", 0.0, 1e6,
+        doc="coupling='direction' only: weight of the gradient of the seen ground "
+            "structure G_vis (dimensionless, 1 = a spot where one walker stood for ever) "
+            "in the desired direction; 0 = the plain model"))
+    visibility: float = field(default=3.0, metadata=_meta(
+        "m", "sigma_vis", "[HKM97] visibility exp(-|r - r'|/sigma); value free [P]",
+        0.0, 100.0, lo_open=True,
+        doc="coupling='direction' only: range over which walkers see trails, "
+            "G_vis(r) = sum_r' e^{-|r - r'|/sigma_vis} G(r') / sum_r' e^{-|r - r'|/sigma_vis}"))
+    saturation: float = field(default=0.0, metadata=_meta(
+        "1", "G_max", "[HKM97] saturation I (1 - G/G_max) of the ground structure; value "
+        "free [P]", 0.0, 1e12,
+        doc="if > 0, footprints are weighted by max(1 - G/G_max, 0), G = -V_tr / (q T V0), "
+            "so the ground structure saturates at G_max (any coupling); 0 = off "
+            "(the paper's linear production)"))
+    view_interval: float = field(default=1.0, metadata=_meta(
+        "s", "", "[P] trails change on the time scale T >> 1 s", 0.0, 1e6,
+        doc="coupling='direction' only: G_vis is recomputed (one FFT convolution of the "
+            "grid) at most this often; 0 = every step"))
 
     def __post_init__(self) -> None:
         self.enabled = bool(self.enabled)
+        choices = self.__dataclass_fields__["coupling"].metadata["choices"]
+        if not isinstance(self.coupling, str) or self.coupling not in choices:
+            raise ValueError(f"coupling: expected one of {', '.join(map(repr, choices))}, "
+                             f"got {self.coupling!r}")
         st = self.stride
         if isinstance(st, bool) or not isinstance(st, (int, float)) or \
                 not math.isfinite(st) or st != int(st):

@@ -15,7 +15,27 @@ opposite sign). The paper's discretisation of intdar is used literally::
 
 so the field a walker feels at time t holds the footprints of all earlier steps but not
 the one it is making now. The trail force -grad V_tr joins the equation of motion through
-V_tot = V_B + V_int + V_tr: ``attach(sim)`` adds it to ``sim.extra_forces``.
+V_tot = V_B + V_int + V_tr: ``attach(sim)`` adds it to ``sim.extra_forces``
+(``TrailParams.coupling = "force"``, the default).
+
+Direction coupling (``coupling = "direction"``, [HKM97], [HSKM97])
+------------------------------------------------------------------
+The later active walker model lets trails turn the desired direction instead of pulling::
+
+    e_a = [e_a^0 + kappa grad G_vis(r_a)] / |e_a^0 + kappa grad G_vis(r_a)|
+    G_vis(r) = sum_r' e^{-|r - r'|/sigma_vis} G(r') / sum_r' e^{-|r - r'|/sigma_vis}
+    G(r) = -V_tr(r) / (q T V0)
+
+e_a^0 is the core's desired direction (route field), G the ground structure in units of
+the steady depth under one walker standing still for ever (the OccupancyGrid scale, so
+q cancels: only kappa = ``attractiveness`` (m) and sigma_vis = ``visibility`` (m) set
+the coupling), G_vis what a walker sees of it within its visibility range. There is no
+trail force, so the speed stays v0 and no pit can trap anyone. G_vis is one FFT
+convolution of the grid (kernel cut at 5 sigma_vis, normalised by its sum, zero ground
+outside the grid, wrapped in x for periodic worlds), recomputed every ``view_interval``
+seconds; its gradient is interpolated like the force's. ``attach`` registers the turn
+in ``sim.direction_hooks`` (called at the end of ``Simulation.desired_directions``).
+``attractiveness = 0`` is the plain model bit for bit.
 
 Discretisation
 --------------
@@ -96,13 +116,16 @@ def stamp_mass_lost(step: float, cutoff: float, sigma: float) -> float:
 
 # --------------------------------------------------------------------------- kernels
 @njit(cache=True, fastmath=True)
-def _stamp_one(raw, x0, y0, res, periodic, px, py, sx, sy, bc, w, inv_sigma, poly):
+def _stamp_one(raw, x0, y0, res, periodic, px, py, sx, sy, bc, w, inv_sigma, poly, sat):
     """raw += w * exp(-b/sigma) at the cell centres with b(r - r_a; s) <= bc (Eq7, prod).
 
     The cells are found row by row from the ellipse b = bc itself (foci r_a and r_a + s,
     semi-axes A = sqrt(bc^2 + s^2/4) along s and bc across), so no cell outside the
     stamp is visited; b is then computed exactly from the two focal distances. With
     ``poly`` the exponential is ``_exp_neg`` (branch-free, the row loop vectorises).
+    ``sat`` > 0: saturation [HKM97] I (1 - G/G_max), the deposit is multiplied by
+    max(1 + sat * raw, 0) with sat = scale / (q T V0 G_max); sat = 0 multiplies by 1.0
+    exactly (the unsaturated field bit for bit).
     """
     H, W = raw.shape
     s2 = sx * sx + sy * sy
@@ -167,14 +190,16 @@ def _stamp_one(raw, x0, y0, res, periodic, px, py, sx, sy, bc, w, inv_sigma, pol
                     e = e * e
                     e = e * e
                     e = e * e
-                    row[lo + k] += w * (e * e)        # _exp_neg, written out
+                    f = max(1.0 + sat * row[lo + k], 0.0)
+                    row[lo + k] += w * (e * e) * f    # _exp_neg, written out
             else:
                 for k in range(hi - lo + 1):
                     xx = xs + k * res
                     d1 = math.sqrt(xx * xx + yy2)
                     d2 = math.sqrt((xx - sx) * (xx - sx) + ys2)
                     a = d1 + d2
-                    row[lo + k] += w * math.exp(-hs * math.sqrt(max(a * a - s2, 0.0)))
+                    f = max(1.0 + sat * row[lo + k], 0.0)
+                    row[lo + k] += w * math.exp(-hs * math.sqrt(max(a * a - s2, 0.0))) * f
 
 
 @njit(cache=True, fastmath=True, inline="always")
@@ -191,7 +216,7 @@ def _exp_neg(x):
 
 
 def _production(raw, usage, x0, y0, res, periodic, spos, svel, sid, ns, step_time, bc,
-                w, inv_sigma, poly, stride, phase, axis, cpos, nc):
+                w, inv_sigma, poly, stride, phase, axis, cpos, nc, sat):
     """One step of production (prod): the footprints of the ns snapshotted walkers
     (``stride``: only those with (phase + id) % stride == 0), then the usage count of
     the nc walkers at their new cells. Bands (module docstring) make the two prange
@@ -244,7 +269,7 @@ def _production(raw, usage, x0, y0, res, periodic, spos, svel, sid, ns, step_tim
                 i = items[ii]
                 _stamp_one(raw, x0, y0, res, periodic, spos[i, 0], spos[i, 1],
                            svel[i, 0] * step_time, svel[i, 1] * step_time, bc, w,
-                           inv_sigma, poly)
+                           inv_sigma, poly, sat)
     # --- usage: walker steps per cell, at the positions after the step
     flat = usage.reshape(-1)
     for i in range(nc):
@@ -372,6 +397,61 @@ _trail_force_serial = njit(cache=True)(_named(_trail_force, "_trail_force_serial
 
 
 @njit(cache=True)
+def _turn(raw, x0, y0, res, periodic, pos, n, kappa, edes):
+    """e_a <- [e_a + kappa grad G_vis(r_a)] / |...| for walkers with e_a != 0 ([HKM97]);
+    ``raw`` is G_vis on the grid. A zero sum (exactly opposed) keeps e_a."""
+    for i in range(n):
+        ex = edes[i, 0]
+        ey = edes[i, 1]
+        if ex == 0.0 and ey == 0.0:
+            continue
+        gx, gy, inside = _grad_at(raw, x0, y0, res, periodic, pos[i, 0], pos[i, 1])
+        if not inside:
+            continue
+        ex += kappa * gx
+        ey += kappa * gy
+        nrm = math.sqrt(ex * ex + ey * ey)
+        if nrm > 0.0:
+            edes[i, 0] = ex / nrm
+            edes[i, 1] = ey / nrm
+
+
+def visibility_kernel(resolution: float, visibility: float) -> np.ndarray:
+    """exp(-|d|/sigma_vis) at cell offsets d up to 5 sigma_vis (square (2R+1)^2 array,
+    centre = offset 0), normalised to sum 1 ([HKM97] visibility; the cut loses
+    (1 + 5) e^-5 = 4 % of the continuous weight, which the normalisation restores)."""
+    R = max(int(math.ceil(5.0 * visibility / resolution)), 1)
+    d = np.arange(-R, R + 1) * resolution
+    k = np.exp(-np.hypot(d[:, None], d[None, :]) / visibility)
+    return k / k.sum()
+
+
+def smooth_visibility(g: np.ndarray, resolution: float, visibility: float,
+                      periodic_x: bool = False) -> np.ndarray:
+    """G_vis = the grid g convolved with ``visibility_kernel`` (zero outside the grid;
+    wrapped in x when ``periodic_x``), by FFT."""
+    H, W = g.shape
+    k = visibility_kernel(resolution, visibility)
+    R = k.shape[0] // 2
+    Ny = H + 2 * R
+    if periodic_x:
+        Nx = W
+        kk = np.zeros((Ny, Nx))
+        cols = np.arange(-R, R + 1) % Nx
+        for j, c in enumerate(cols):
+            kk[: 2 * R + 1, c] += k[:, j]
+        # offsets -R..R in y sit at rows 0..2R (shifted by R), in x at their own column
+        out = np.fft.irfft2(np.fft.rfft2(np.pad(g, ((0, 2 * R), (0, 0)))) *
+                            np.fft.rfft2(kk), s=(Ny, Nx))
+        return out[R:R + H, :]
+    Nx = W + 2 * R
+    kk = np.zeros((Ny, Nx))
+    kk[: 2 * R + 1, : 2 * R + 1] = k
+    out = np.fft.irfft2(np.fft.rfft2(g, s=(Ny, Nx)) * np.fft.rfft2(kk), s=(Ny, Nx))
+    return out[R:R + H, R:R + W]
+
+
+@njit(cache=True)
 def _values_at(raw, x0, y0, res, periodic, pts, out):
     """Bilinear interpolation of raw between cell centres (NaN outside the grid)."""
     H, W = raw.shape
@@ -461,6 +541,8 @@ class TrailField:
         self.scale = 1.0
         self.renormalisations = 0
         self._snap_step = None
+        self._view = None             # G_vis (direction coupling), None = stale
+        self._view_time = -math.inf
 
     def set_params(self, params: TrailParams) -> bool:
         """Adopt new parameters (ROS parameter change). A new ``resolution`` rebuilds the
@@ -469,6 +551,7 @@ class TrailField:
             raise ValueError(f"params: expected a TrailParams, got {type(params).__name__}")
         regrid = params.resolution != self.params.resolution
         self.params = params
+        self._view = None
         if regrid:
             self._build()
         return regrid
@@ -484,6 +567,7 @@ class TrailField:
         self.usage[:] = 0
         self.scale = 1.0
         self._snap_step = None
+        self._view = None
 
     # ------------------------------------------------------------ dynamics
     def _run_production(self, pos, vel, ids, n, dt, step_time, step_index, cpos, nc):
@@ -502,7 +586,15 @@ class TrailField:
         return kern(self.raw, self.usage, x0, y0, self.resolution, self.periodic_x,
                     pos, vel, ids, n, step_time, p.cutoff, w, 1.0 / p.sigma,
                     p.cutoff / p.sigma <= POLY_MAX, p.stride, int(step_index), axis,
-                    cpos, nc)
+                    cpos, nc, self._saturation_factor())
+
+    def _saturation_factor(self) -> float:
+        """sat of ``_stamp_one``: scale / (q T V0 G_max), 0 without saturation."""
+        p = self.params
+        ref = p.q * p.T * p.V0
+        if p.saturation <= 0.0 or ref <= 0.0:
+            return 0.0
+        return self.scale / (ref * p.saturation)
 
     def produce(self, pos, vel, n: int | None = None, dt: float = 0.05,
                 step_time: float = 2.0, ids=None, step_index: int = 0) -> int:
@@ -559,10 +651,54 @@ class TrailField:
                   self.periodic_x, out)
         return out
 
+    # ------------------------------------------------------------ direction coupling
+    def ground_structure(self) -> np.ndarray:
+        """G = -V_tr / (q T V0) (dimensionless; 1 = the steady depth under one walker
+        standing still for ever); zeros when q = 0."""
+        p = self.params
+        ref = p.q * p.T * p.V0
+        if ref <= 0.0:
+            return np.zeros(self.shape)
+        return self.raw * (-self.scale / ref)
+
+    def seen_structure(self) -> np.ndarray:
+        """G_vis: the ground structure as seen within the visibility range ([HKM97]),
+        computed now from the current field."""
+        return smooth_visibility(self.ground_structure(), self.resolution,
+                                 self.params.visibility, self.periodic_x)
+
+    def refresh_view(self, now: float | None = None) -> None:
+        """Recompute the G_vis that ``turn_directions`` uses (stamped with ``now``)."""
+        self._view = np.ascontiguousarray(self.seen_structure())
+        self._view_time = -math.inf if now is None else float(now)
+
+    def turn_directions(self, pos, n: int, edes) -> None:
+        """edes[:n] <- [edes + kappa grad G_vis] / |...| in place (direction coupling);
+        uses the last ``refresh_view`` (computed now if there is none)."""
+        n = int(n)
+        kappa = self.params.attractiveness
+        if n <= 0 or kappa == 0.0 or self.params.q == 0.0:
+            return
+        if self._view is None:
+            self.refresh_view()
+        x0, y0 = self.origin
+        _turn(self._view, x0, y0, self.resolution, self.periodic_x,
+              np.ascontiguousarray(pos, np.float64), n, kappa, edes)
+
+    def _direction_hook(self, sim, edes) -> None:
+        p = self.params
+        if not p.enabled or p.coupling != "direction" or p.attractiveness == 0.0 \
+                or p.q == 0.0:
+            return
+        if self._view is None or sim.time - self._view_time >= p.view_interval - 1e-9:
+            self.refresh_view(sim.time)
+        self.turn_directions(sim.state.raw("pos"), sim.state.n, edes)
+
     # ------------------------------------------------------------ simulation hooks
     def attach(self, sim) -> "TrailField":
-        """Join ``sim``'s equation of motion: the force -grad V_tr (``sim.extra_forces``)
-        and, after each step, production + decay + usage (``sim.post_step``). The
+        """Join ``sim``'s equation of motion: the force -grad V_tr (``sim.extra_forces``;
+        coupling "force") or the turn of the desired directions (``sim.direction_hooks``;
+        coupling "direction") and, after each step, production + decay + usage (``sim.post_step``). The
         trail follows ``self.params.enabled`` at every step (off: no force, frozen field).
         A periodic world (``sim.periodic_x``) makes the grid wrap in x too (the grid is
         rebuilt, empty, if the field was built for the other topology).
@@ -579,6 +715,7 @@ class TrailField:
             return self
         sim.extra_forces.append(self._force_hook)
         sim.post_step.append(self._post_hook)
+        sim.direction_hooks.append(self._direction_hook)
         return self
 
     def detach(self, sim) -> None:
@@ -586,6 +723,8 @@ class TrailField:
             sim.extra_forces.remove(self._force_hook)
         if self._post_hook in sim.post_step:
             sim.post_step.remove(self._post_hook)
+        if self._direction_hook in sim.direction_hooks:
+            sim.direction_hooks.remove(self._direction_hook)
 
     @classmethod
     def for_sim(cls, sim, params: TrailParams) -> "TrailField":
@@ -598,7 +737,8 @@ class TrailField:
             return
         st = sim.state
         n = st.n
-        self.add_force(st.raw("pos"), n, acc)
+        if self.params.coupling == "force":
+            self.add_force(st.raw("pos"), n, acc)
         # this step's state, whose footprints are booked after the step (intdar, n >= 1)
         if len(self._spos) < n:
             cap = max(2 * len(self._spos), n, 64)
