@@ -122,7 +122,8 @@ def clipped_length(segments, centres, radius: float, step: float = 0.005) -> flo
 WAY_DEFAULTS = dict(a=30.0, rate=0.1, q=None, T=400.0, duration=2500.0, seed=1,
                     resolution=0.5, stride=4, step_time=2.0, source_radius=1.0,
                     goal_radius=1.0, goal_area=1.0, margin=6.0, sigma=1.0, cutoff=5.0,
-                    coupling="force", attractiveness=0.0, visibility=3.0, saturation=0.0)
+                    coupling="force", attractiveness=0.0, visibility=3.0, saturation=0.0,
+                    sideways=False)
 #: q of the bundled scenarios [P]: the largest sweep value at which no seed collapsed
 #: (docs/trails.md, table): the triangle collapses from 0.016, the square (whose
 #: diagonals cross in a four-trail junction) from 0.008.
@@ -177,7 +178,7 @@ def way_system_dict(kind: str = "triangle", **kw) -> dict:
                   "resolution": float(o["resolution"]), "stride": int(o["stride"]),
                   "sigma": float(o["sigma"]), "cutoff": float(o["cutoff"]),
                   **({"coupling": "direction", "attractiveness": float(o["attractiveness"]),
-                      "visibility": float(o["visibility"])}
+                      "visibility": float(o["visibility"]), "sideways": bool(o["sideways"])}
                      if o["coupling"] == "direction" else {}),
                   **({"saturation": float(o["saturation"])} if o["saturation"] else {})},
         "flows": flows,
@@ -996,7 +997,8 @@ def main(argv=None) -> int:
         way = {}
         for kv in a.set:
             k, _, v = kv.partition("=")
-            way[k] = v if k == "coupling" else \
+            way[k] = v if k == "coupling" else v.lower() in ("1", "true") \
+                if k == "sideways" else \
                 float(v) if k not in ("stride", "seed") else int(v)
         rows = q_sweep(a.kind, [float(x) for x in a.q.split(",")],
                        [int(x) for x in a.seeds.split(",")], a.workers, a.pictures,

@@ -199,6 +199,11 @@ class TrailParams(_Validated):
         0.0, 100.0, lo_open=True,
         doc="coupling='direction' only: range over which walkers see trails, "
             "G_vis(r) = sum_r' e^{-|r - r'|/sigma_vis} G(r') / sum_r' e^{-|r - r'|/sigma_vis}"))
+    sideways: bool = field(default=False, metadata={
+        "unit": "", "symbol": "", "source": "[P] (docs/trails.md: with the full gradient "
+        "walkers circle the maxima of G_vis next to the entries once kappa |grad G_vis| > 1)",
+        "doc": "coupling='direction' only: use only the part of grad G_vis across e_a^0, "
+               "so trails turn walkers by less than 90 degrees and never turn them back"})
     saturation: float = field(default=0.0, metadata=_meta(
         "1", "G_max", "[HKM97] saturation I (1 - G/G_max) of the ground structure; value "
         "free [P]", 0.0, 1e12,
@@ -212,6 +217,7 @@ class TrailParams(_Validated):
 
     def __post_init__(self) -> None:
         self.enabled = bool(self.enabled)
+        self.sideways = bool(self.sideways)
         choices = self.__dataclass_fields__["coupling"].metadata["choices"]
         if not isinstance(self.coupling, str) or self.coupling not in choices:
             raise ValueError(f"coupling: expected one of {', '.join(map(repr, choices))}, "

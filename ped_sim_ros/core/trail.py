@@ -33,7 +33,9 @@ the coupling), G_vis what a walker sees of it within its visibility range. There
 trail force, so the speed stays v0 and no pit can trap anyone. G_vis is one FFT
 convolution of the grid (kernel cut at 5 sigma_vis, normalised by its sum, zero ground
 outside the grid, wrapped in x for periodic worlds), recomputed every ``view_interval``
-seconds; its gradient is interpolated like the force's. ``attach`` registers the turn
+seconds; its gradient is interpolated like the force's. ``sideways`` keeps only the part
+of the gradient across e_a^0 (a [P] variant: trails turn walkers by less than 90 degrees,
+never back). ``saturation`` G_max makes production I (1 - G/G_max) as in HKM97. ``attach`` registers the turn
 in ``sim.direction_hooks`` (called at the end of ``Simulation.desired_directions``).
 ``attractiveness = 0`` is the plain model bit for bit.
 
@@ -397,9 +399,10 @@ _trail_force_serial = njit(cache=True)(_named(_trail_force, "_trail_force_serial
 
 
 @njit(cache=True)
-def _turn(raw, x0, y0, res, periodic, pos, n, kappa, edes):
+def _turn(raw, x0, y0, res, periodic, pos, n, kappa, sideways, edes):
     """e_a <- [e_a + kappa grad G_vis(r_a)] / |...| for walkers with e_a != 0 ([HKM97]);
-    ``raw`` is G_vis on the grid. A zero sum (exactly opposed) keeps e_a."""
+    ``raw`` is G_vis on the grid. ``sideways``: only the part of the gradient across
+    e_a. A zero sum (exactly opposed) keeps e_a."""
     for i in range(n):
         ex = edes[i, 0]
         ey = edes[i, 1]
@@ -408,6 +411,11 @@ def _turn(raw, x0, y0, res, periodic, pos, n, kappa, edes):
         gx, gy, inside = _grad_at(raw, x0, y0, res, periodic, pos[i, 0], pos[i, 1])
         if not inside:
             continue
+        if sideways:
+            nr = math.sqrt(ex * ex + ey * ey)
+            par = (gx * ex + gy * ey) / (nr * nr)
+            gx -= par * ex
+            gy -= par * ey
         ex += kappa * gx
         ey += kappa * gy
         nrm = math.sqrt(ex * ex + ey * ey)
@@ -683,7 +691,7 @@ class TrailField:
             self.refresh_view()
         x0, y0 = self.origin
         _turn(self._view, x0, y0, self.resolution, self.periodic_x,
-              np.ascontiguousarray(pos, np.float64), n, kappa, edes)
+              np.ascontiguousarray(pos, np.float64), n, kappa, self.params.sideways, edes)
 
     def _direction_hook(self, sim, edes) -> None:
         p = self.params
