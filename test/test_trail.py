@@ -507,3 +507,96 @@ def test_walkers_prefer_the_detour_with_a_trail():
     trailed = _detour_share(20)
     assert 0.35 <= plain <= 0.65
     assert trailed >= 0.75 and trailed >= plain + 0.15
+
+
+# --------------------------------------------------------------------------- direction
+def test_direction_coupling_with_zero_attractiveness_is_the_plain_model_bit_for_bit():
+    """coupling='direction' with kappa = 0 (and trails produced, q > 0) leaves the crowd
+    exactly as without trails: no trail force, no turn. kappa > 0 changes it (the hook
+    is live)."""
+    tp = TrailParams(enabled=True, q=0.05, coupling="direction", visibility=2.0,
+                     view_interval=0.0)
+    plain, k0, k1 = _crowd(), _crowd(), _crowd()
+    t0 = TrailField.for_sim(k0, tp.replace(attractiveness=0.0))
+    TrailField.for_sim(k1, tp.replace(attractiveness=50.0))
+    for _ in range(150):
+        plain.step()
+        k0.step()
+        k1.step()
+    assert np.array_equal(plain.state.pos, k0.state.pos)
+    assert np.array_equal(plain.state.vel, k0.state.vel)
+    assert t0.field64().min() < 0.0                   # trails were produced all along
+    assert np.max(np.abs(plain.state.pos - k1.state.pos)) > 1e-3
+
+
+def test_walker_beside_a_trail_turns_toward_it_in_direction_mode():
+    """A walker 1.5 m beside a straight trail, heading along it: in direction mode its
+    desired direction turns toward the trail by atan(kappa |grad G_vis|), the gradient
+    checked against a direct sum of the visibility convolution; no trail force acts. In
+    force mode the desired direction is the plain one."""
+    kappa = 100.0
+    tp = TrailParams(enabled=True, q=0.02, T=100.0, resolution=0.25, sigma=0.3,
+                     visibility=2.0, view_interval=0.0, coupling="direction",
+                     attractiveness=kappa)
+    bounds = (0, 0, 20, 10)
+
+    def walker_sim():
+        sim = Simulation(bounds, seed=0, parallel=False)
+        d = sim.add_destination(direction=(1, 0))
+        sim.add_walkers([[10.0, 6.5]], sim.add_route([d]), v0=1.3, vel=[[1.3, 0.0]])
+        return sim
+
+    sim, plain = walker_sim(), walker_sim()
+    tf = TrailField.for_sim(sim, tp)
+    _lay_trail(tf, y=5.0, passes=10)                   # (no step: nothing else is stamped)
+    e = sim.desired_directions()[0]
+    assert e[1] < -0.05 and e[0] > 0.0                 # turned toward the trail (y = 5)
+    assert math.hypot(*e) == pytest.approx(1.0, abs=1e-12)
+    # G_vis gradient by a direct sum: G = -V_tr/(q T V0), kernel exp(-d/sigma_vis)
+    xs, ys = tf.cell_centres()
+    X, Y = np.meshgrid(xs, ys)
+    G = -tf.field64() / (0.02 * 100.0 * 2.1)
+
+    off = np.arange(-40, 41) * 0.25                    # the kernel's offsets, 5 sigma_vis
+    norm = np.exp(-np.hypot(off[:, None], off[None, :]) / 2.0).sum()
+
+    def gvis(x, y):                                    # at cell centres (x, y)
+        d = np.hypot(X - x, Y - y)
+        w = np.where((np.abs(X - x) < 10.01) & (np.abs(Y - y) < 10.01), np.exp(-d / 2.0), 0)
+        return float((w * G).sum() / norm)
+    # the walker's cell row 25 (y = 6.375) and 26 (6.625), column 40 (x = 10.125)
+    h = 0.25
+    gy = 0.25 * sum((gvis(xc, yc + h) - gvis(xc, yc - h)) / (2 * h)
+                    for xc in (9.875, 10.125) for yc in (6.375, 6.625))
+    assert gy < 0
+    # the turn: tan(angle) = kappa dG_vis/dy (the along-trail gradient is ~0 mid-trail);
+    # 2 % covers the bilinear interpolation between the four cell-centre gradients
+    assert math.atan2(e[1], e[0]) == pytest.approx(math.atan(kappa * gy), rel=0.02)
+    assert math.degrees(math.atan2(e[1], e[0])) < -10.0
+    # no trail force in direction mode: the acceleration is the plain one
+    edes = sim.desired_directions()
+    assert np.array_equal(sim.compute_accelerations(edes),
+                          plain.compute_accelerations(edes.copy()))
+    # force mode: the desired direction is untouched
+    tf.set_params(tp.replace(coupling="force"))
+    assert np.array_equal(sim.desired_directions(), plain.desired_directions())
+
+
+def test_visibility_smoothing_keeps_mass_and_wraps_periodic_worlds():
+    """The FFT convolution equals the kernel placed by hand: a single cell spreads into
+    the normalised kernel (sum 1 inside the grid), a uniform field stays uniform away
+    from the edges, and a periodic grid wraps the kernel across the seam."""
+    g = np.zeros((41, 41))
+    g[20, 20] = 1.0
+    k = trail_mod.visibility_kernel(0.5, 1.0)
+    out = trail_mod.smooth_visibility(g, 0.5, 1.0)
+    R = k.shape[0] // 2
+    assert np.allclose(out[20 - R:21 + R, 20 - R:21 + R], k, atol=1e-14)
+    assert out.sum() == pytest.approx(1.0, abs=1e-12)
+    u = trail_mod.smooth_visibility(np.ones((60, 60)), 0.5, 1.0)
+    assert np.allclose(u[R:-R, R:-R], 1.0, atol=1e-12)
+    gp = np.zeros((41, 40))
+    gp[20, 0] = 1.0
+    op = trail_mod.smooth_visibility(gp, 0.5, 1.0, periodic_x=True)
+    assert op[20, 39] == pytest.approx(op[20, 1], rel=1e-12) and op[20, 39] > 0
+    assert op.sum() == pytest.approx(1.0, abs=1e-12)
