@@ -600,3 +600,22 @@ def test_visibility_smoothing_keeps_mass_and_wraps_periodic_worlds():
     op = trail_mod.smooth_visibility(gp, 0.5, 1.0, periodic_x=True)
     assert op[20, 39] == pytest.approx(op[20, 1], rel=1e-12) and op[20, 39] > 0
     assert op.sum() == pytest.approx(1.0, abs=1e-12)
+
+
+def test_direction_coupling_moves_the_way_system_to_the_minimal_one():
+    """Triangle of side 20 m, T = 200 s, 800 s, direction coupling (sideways): without
+    attractiveness the network is the direct one, with kappa = 200 m it is the Steiner
+    star (docs/trails.md). Pilot, seeds 1-4 / 1-3: lambda 1.11-1.20 at kappa = 0,
+    -0.11..0.015 at kappa = 200; so kappa = 0 must give > 0.9 and kappa = 200 < 0.4,
+    a drop of at least 0.6 (the measured drop is >= 1.1)."""
+    for seed in (1, 2):
+        lam = {}
+        for k in (0.0, 200.0):
+            sc = ts.way_system_scenario("triangle", a=20.0, T=200.0, duration=800.0,
+                                        seed=seed, coupling="direction",
+                                        attractiveness=k, sideways=True)
+            out = ts.run_trail_scenario(sc)
+            assert out["collapsed_at_s"] is None
+            lam[k] = out["lambda"]
+        assert lam[0.0] > 0.9 and lam[200.0] < 0.4
+        assert lam[200.0] <= lam[0.0] - 0.6
