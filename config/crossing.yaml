@@ -1,10 +1,11 @@
 # Roundabout traffic at an intersection [HMS94], [HMFB01]: two corridors 4 m wide
 # crossing at the centre of a 40 x 40 m plus-shaped walkable area, four inflows
-# (one from each end, to the opposite end) of 0.5 walkers/s each. Validation P3 of
-# shared/research/physics.md §7 (rotation order parameter within R_c of the centre).
+# (one from each end, to the opposite end) of 0.8 walkers/s each. Validation P3 of
+# shared/research/physics.md §7 (rotation order parameter of the walkers inside the
+# crossing square, its correlation time against their dwell time).
 name: crossing
 description: >
-  Plus-shaped crossing of two 4 m corridors (40 x 40 m); 0.5 walkers/s from each end
+  Plus-shaped crossing of two 4 m corridors (40 x 40 m); 0.8 walkers/s from each end
   to the opposite end.
 seed: 1
 duration: 300
@@ -17,21 +18,27 @@ world:
     - [[40, 22], [22, 22], [22, 40]]
     - [[18, 40], [18, 22], [0, 22]]
 social_force:
-  step_time: 0.4   # as in lanes.yaml and door.yaml (physics.md §8.1)
+  # This scenario names its own set (docs/results.md "One parameter set"): [HM95] with
+  # the 0.4 s step time of later implementations. It is the only set found in which the
+  # rotation in the crossing outlives the walkers that make it (correlation time of
+  # Omega / dwell time ~ 1.5 vs <= 0.5 without repulsion or with only two flows); with
+  # the calibrated set of lanes.yaml (step_time 0.7 s) the ratio stays ~ 0.5 and this
+  # crossing jams from ~0.8 walkers/s per flow.
+  step_time: 0.4
 flows:
   - name: east
     source: {rect: [0.5, 18.5, 3, 21.5]}
     goals: [{rect: [37.5, 18.2, 40, 21.8]}]
-    rate: 0.5
+    rate: 0.8
   - name: west
     source: {rect: [37, 18.5, 39.5, 21.5]}
     goals: [{rect: [0, 18.2, 2.5, 21.8]}]
-    rate: 0.5
+    rate: 0.8
   - name: north
     source: {rect: [18.5, 0.5, 21.5, 3]}
     goals: [{rect: [18.2, 37.5, 21.8, 40]}]
-    rate: 0.5
+    rate: 0.8
   - name: south
     source: {rect: [18.5, 37, 21.5, 39.5]}
     goals: [{rect: [18.2, 0, 21.8, 2.5]}]
-    rate: 0.5
+    rate: 0.8

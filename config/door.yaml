@@ -15,9 +15,14 @@ world:
     - [[10, 0], [10, 4.5]]                           # partition below the door
     - [[10, 5.5], [10, 10]]                          # partition above the door
 social_force:
-  # physics.md §8.1: at the [HM95] 2 s the pilot door runs do not oscillate
-  # (z = -1.6 ... +0.3); at 0.4 s they do (z ~ -5). See lanes.yaml.
-  step_time: 0.4
+  # The calibrated set, as in lanes.yaml (docs/results.md "One parameter set"): the 1 m
+  # door is passed in bursts of one direction (runs-test z ~ -4.6, ~18 reversals in
+  # 120 s, 6 seeds); a 3 m door is passed both ways at once. With the [HM95] step time
+  # of 2 s the passings do not cluster (z ~ -0.8).
+  step_time: 0.7
+  V0: 3.5
+  c: 0.35
+  R: 0.1
 flows:
   - name: to_right
     source: {rect: [0.5, 0.5, 9.5, 9.5]}       # the left room, 0.5 m off its walls

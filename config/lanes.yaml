@@ -15,10 +15,15 @@ world:
     - [[0, 0], [50, 0]]
     - [[0, 10], [50, 10]]
 social_force:
-  # Ellipse step time of Eq7 (s_b = v_b * step_time), not the integration step.
-  # physics.md §8.1: with the 2 s quoted for [HM95] the pilots show no lanes and no door
-  # oscillations (Y <= 0.41); 0.4 s, as in later implementations, gives both (Y ~ 0.67).
-  step_time: 0.4
+  # The calibrated set of docs/results.md ("One parameter set"): [HM95] values except
+  # these four. With them this corridor forms lanes (band index Y ~ 0.57, Rex-Loewen
+  # Phi ~ 0.36 over 60-180 s, 6 seeds; no-repulsion control Y 0.28, Phi 0.06), the door
+  # scenario oscillates and the speeds follow Weidmann's curve within 20 %.
+  # With the [HM95] step time of 2 s there are no lanes (Y 0.35, Phi 0.11).
+  step_time: 0.7   # s, ellipse step of Eq7 (s_b = v_b * step_time), not the integration step
+  V0: 3.5          # m^2/s^2, pedestrian repulsion (HM95: 2.1)
+  c: 0.35          # weight of influences from behind (HM95: 0.5)
+  R: 0.1           # m, range of the wall repulsion (HM95: 0.2)
 flows:
   - name: east
     # The whole corridor, 0.3 m off the walls (the wall force there is still

@@ -109,3 +109,79 @@ def min_pair_distance(pos: np.ndarray) -> float:
             best = min(best, d)
             j += 1
     return best
+
+
+def steady_flow(times, n: int, lo: float = 0.1, hi: float = 0.8) -> float:
+    """Flow (persons/s) through a line from the sorted passing ``times`` of ``n``
+    walkers: J = (k_hi - k_lo) / (t[k_hi] - t[k_lo]) between passing number
+    k_lo = round(lo n) and k_hi = round(hi n), so that the start-up (first walkers
+    arriving at the exit) and the stragglers at the end are left out. NaN when fewer
+    than k_hi + 1 walkers passed (the exit clogged)."""
+    if not (0.0 <= lo < hi <= 1.0):
+        raise ValueError(f"lo, hi: expected 0 <= lo < hi <= 1, got {lo}, {hi}")
+    t = np.sort(np.asarray(times, float))
+    k_lo, k_hi = int(round(lo * n)), int(round(hi * n))
+    if len(t) <= k_hi or k_hi <= k_lo:
+        return math.nan
+    dt = t[k_hi] - t[k_lo]
+    return float((k_hi - k_lo) / dt) if dt > 0 else math.nan
+
+
+def linear_fit(x, y) -> dict:
+    """Least-squares line y = slope x + intercept with its coefficient of determination
+    R^2 = 1 - SS_res / SS_tot (1 = exactly linear)."""
+    x = np.asarray(x, float)
+    y = np.asarray(y, float)
+    ok = np.isfinite(x) & np.isfinite(y)
+    x, y = x[ok], y[ok]
+    if len(x) < 2 or np.ptp(x) == 0:
+        return {"slope": math.nan, "intercept": math.nan, "r2": math.nan, "n": int(len(x))}
+    slope, intercept = np.polyfit(x, y, 1)
+    res = y - (slope * x + intercept)
+    tot = y - y.mean()
+    ss_tot = float(np.sum(tot * tot))
+    r2 = 1.0 - float(np.sum(res * res)) / ss_tot if ss_tot > 0 else 1.0
+    return {"slope": float(slope), "intercept": float(intercept), "r2": r2, "n": int(len(x))}
+
+
+def correlation_time(series, sample: float) -> float:
+    """Time (s) at which the normalised autocorrelation of ``series`` (sampled every
+    ``sample`` s) first drops below 1/e; the length of the series if it never does.
+    A persistent rotation (roundabout) has a long one, walkers crossing independently
+    a short one (about the time a walker spends in the measuring area)."""
+    x = np.asarray(series, float)
+    x = x - x.mean()
+    if len(x) < 2 or not np.any(x):
+        return 0.0
+    ac = np.correlate(x, x, "full")[len(x) - 1:]
+    ac = ac / ac[0]
+    below = np.nonzero(ac < math.exp(-1))[0]
+    return float(sample * (below[0] if len(below) else len(x)))
+
+
+def rotation_order_box(pos: np.ndarray, vel: np.ndarray, centre, half: float) -> tuple:
+    """``rotation_order`` over the walkers inside the square |x - cx|, |y - cy| < half
+    (the crossing area of two corridors of width 2 half)."""
+    p = np.asarray(pos, float)
+    m = (np.abs(p[:, 0] - centre[0]) < half) & (np.abs(p[:, 1] - centre[1]) < half)
+    return rotation_order(p[m], np.asarray(vel, float)[m], centre, math.inf)
+
+
+def lane_chirality(pos, desired, centre, half_width: float, inner: float,
+                   outer: float) -> tuple:
+    """Which side the counterflows keep in the arms of a crossing, signed as a rotation
+    about the centre c: +1 all keep right (anticlockwise round the crossing), -1 all
+    keep left, 0 mixed. East-west arms (inner < |x - cx| < outer, |y - cy| < half_width):
+    chi_EW = < -(y - cy) e_x > / half_width; north-south arms likewise
+    chi_NS = < (x - cx) e_y > / half_width, with e the walker's desired direction.
+    Returns (chi_EW, chi_NS, n_EW, n_NS)."""
+    p = np.asarray(pos, float)
+    e = np.asarray(desired, float)
+    dx, dy = p[:, 0] - centre[0], p[:, 1] - centre[1]
+    ew = (np.abs(dx) > inner) & (np.abs(dx) < outer) & (np.abs(dy) < half_width) & \
+        (np.abs(e[:, 0]) > 0.5)
+    ns = (np.abs(dy) > inner) & (np.abs(dy) < outer) & (np.abs(dx) < half_width) & \
+        (np.abs(e[:, 1]) > 0.5)
+    chi_ew = float(np.mean(-dy[ew] * np.sign(e[ew, 0])) / half_width) if ew.any() else 0.0
+    chi_ns = float(np.mean(dx[ns] * np.sign(e[ns, 1])) / half_width) if ns.any() else 0.0
+    return chi_ew, chi_ns, int(ew.sum()), int(ns.sum())

@@ -1,0 +1,537 @@
+"""Markdown for the experiments (``ped_sim_ros.experiments``): one section per experiment,
+printed by ``ped-sim experiment NAME`` and assembled into ``docs/results.md`` by
+``ped-sim experiment all --out docs/results``. Every number comes from the result dicts of
+the run that writes the page.
+"""
+from __future__ import annotations
+
+import datetime
+import math
+import os
+import platform
+import subprocess
+
+from ped_sim_ros import experiments as ex
+
+
+def _f(x, nd=2, pct=False):
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "–"
+    if pct:
+        return f"{100 * x:+.0f} %"
+    return f"{x:.{nd}f}"
+
+
+def _ms(d, nd=2):
+    """'mean ± sd [min, max]' of a metrics summary."""
+    if not d or d.get("mean") is None:
+        return "–"
+    return f"{d['mean']:.{nd}f} ± {d['sd']:.{nd}f} [{d['min']:.{nd}f}, {d['max']:.{nd}f}]"
+
+
+def _yes(b):
+    return "**yes**" if b else "no"
+
+
+def _img(res, out, k=0):
+    figs = [f for f in res.get("figures", []) if f]
+    if len(figs) <= k:
+        return ""
+    rel = os.path.join(os.path.basename(os.path.normpath(out)), os.path.basename(figs[k])) \
+        if out else figs[k]
+    return f"![{res['name']}]({rel})\n"
+
+
+def _params_line(p: dict, name: str = "") -> str:
+    s = ", ".join(f"{k} {v:g}" for k, v in p.items() if k in
+                  ("step_time", "V0", "sigma", "tau", "c", "U0", "R"))
+    return f"{name + ': ' if name else ''}{s} (dt {p['dt']:g} s, cutoff {p['cutoff']:g} m)"
+
+
+def _verdict(v: dict) -> str:
+    return "; ".join(f"{k}: {_yes(b)}" for k, b in v.items())
+
+
+# --------------------------------------------------------------------------- sections
+
+def md_lanes(r, out):
+    s = r["summary"]
+    rows = "\n".join(
+        f"| {d['density']:g} | {d['n'] // 2} | {d['Y']:.2f} | {d['Y_control']:.2f} | "
+        f"{d['Phi']:.2f} | {d['Phi_control']:.2f} | {d['Y_excess_norm']:.2f} | "
+        f"{d['Phi_excess_norm']:.2f} |" for d in r["density_sweep"])
+    return f"""## Lanes in counterflow (paper Fig. 2)
+
+Scenario `config/lanes.yaml`: periodic corridor 50 x 10 m, 75 walkers east + 75 west,
+placed uniformly at random, {r['duration_s']} s, {r['seeds']} seeds. Parameters
+({r['set'] or 'scenario'}): {_params_line(r['params'])}.
+Measured every 2 s: band index Y (Yamori 1998, strips 0.3 m stepped by 0.1 m, weighted
+form; `metrics.band_index`) and Rex–Löwen Φ (Δ = 0.6 m over the whole corridor;
+`metrics.lane_order`); means over {r['window_s'][0]}–{r['window_s'][1]} s. Control: the same
+run with the pedestrian repulsion off (V0 = 0).
+
+{_img(r, out)}{_img(r, out, 1)}
+| | social force | control V0 = 0 | at t = 0 |
+|---|---|---|---|
+| band index Y | {_ms(s['Y'])} | {_ms(s['Y_control'])} | {_ms(s['Y0'])} |
+| Rex–Löwen Φ | {_ms(s['Phi'])} | {_ms(s['Phi_control'])} | {_ms(s['Phi0'])} |
+
+(mean ± sd [min, max] over seeds.) Criteria: {_verdict(r['verdict'])}.
+Reference: the paper shows lanes "above a critical pedestrian density" (no numbers;
+HM95 gives snapshots only); the random-mixture level is the control's.
+
+Density dependence (same corridor, walkers per direction = density x 250 m², 2 seeds,
+each against its own V0 = 0 control;
+"excess" = (X − X_control)/(1 − X_control)):
+
+| density /m² | walkers per direction | Y | Y control | Φ | Φ control | Y excess | Φ excess |
+|---|---|---|---|---|---|---|---|
+{rows}
+
+The excess over the control is largest at the lowest densities, where a handful of
+walkers sort themselves into separate strips after a few encounters, and falls as
+the corridor fills. A lower critical density below which no lanes form is not seen in
+this corridor and window: with 50 m of periodic corridor every walker meets the
+opposite stream many times within 60 s, so even sparse walkers segregate. Both order
+parameters approach 1 at low density for the control too (few walkers per strip), which
+is why the table normalises by the control.
+"""
+
+
+def md_door(r, out):
+    rows = "\n".join(
+        f"| {b['width']:g} | {_ms(b['passings'], 1)} | {_ms(b['reversals'], 1)} | "
+        f"{_ms(b['z'])} | {_f(b['mean_burst']['mean'], 1)} |" for b in r["by_width"])
+    return f"""## Oscillations at a narrow door (paper Fig. 3)
+
+Scenario `config/door.yaml`: two 10 x 10 m rooms, zero-thickness partition at x = 10 with
+a centred door, 50 walkers in each room heading for the far part of the other room,
+{r['duration_s']} s, {r['seeds']} seeds per width. Parameters ({r['set'] or 'scenario'}):
+{_params_line(r['params'])}. A passing is a walker's first crossing of the door line;
+their signs in time order are tested for clustering with the Wald–Wolfowitz runs test
+(`metrics.runs_test`: z = (runs − μ)/σ; z ≪ 0 = same-direction passings come in bursts).
+Control: the wide door, where both directions pass at once.
+
+{_img(r, out)}{_img(r, out, 1)}
+| door width m | passings | reversals | runs-test z | mean burst length |
+|---|---|---|---|---|
+{rows}
+
+Criteria: {_verdict(r['verdict'])}. Reference: the paper's description ("the
+door is subsequently captured by pedestrians who intend to pass the door into the
+opposite direction ... the change of the passing direction may occur several times"); no
+published frequencies.
+"""
+
+
+def md_crossing(r, out):
+    rows = []
+    for name, c in r["conditions"].items():
+        s = c["summary"]
+        rows.append(f"| {name} | {_ms(s['ratio'])} | {_ms(s['tau'], 1)} | "
+                    f"{_ms(s['dwell'], 1)} | {_ms(s['rms_window'])} | "
+                    f"{_f(s['sign_changes']['mean'], 1)} | {_f(s['walkers_mean']['mean'], 0)} |")
+    rows = "\n".join(rows)
+    return f"""## Roundabout traffic at an intersection (paper Fig. 4)
+
+Scenario `config/crossing.yaml`: two 4 m corridors crossing in a 40 x 40 m plus, four
+Poisson inflows of {r['rate_per_flow']:g} walkers/s (one from each end to the opposite
+end), {r['duration_s']:g} s, {r['seeds']} seeds. Parameters ({r['set'] or 'scenario'}):
+{_params_line(r['params'])}.
+
+Measure. Ω = ⟨ẑ·(r − c) × v /(|r − c||v|)⟩ over the walkers inside the 4 x 4 m crossing
+square every 0.5 s (`metrics.rotation_order`; +1 = all anticlockwise). Even walkers going
+straight through contribute to Ω (one keeping right of the centre gives Ω > 0), so a
+single window of large |Ω| proves little; what distinguishes a roundabout is that the
+rotation *persists longer than the walkers who make it*. Hence: τ = correlation time of
+Ω(t) after 60 s (`metrics.correlation_time`, 1/e), dwell = mean time a walker spends in
+the square (Little's law: mean count x time / walkers seen), and their ratio τ/dwell.
+Also: rms of 10 s window means of Ω and the number of sign changes between consecutive
+windows (changes of the sense of rotation). Controls: repulsion off (walkers cross
+independently), only two perpendicular flows (no counterflow), and the calibrated set of
+lanes/door.
+
+{_img(r, out)}{_img(r, out, 1)}
+| condition | τ/dwell | τ s | dwell s | rms of 10 s Ω | sign changes (of 54 windows) | walkers in world |
+|---|---|---|---|---|---|---|
+{rows}
+
+Criteria: {_verdict(r['verdict'])} (largest control ratio {_f(r['control_ratio_max'])}).
+
+{_crossing_reading(r)}
+"""
+
+
+def _crossing_reading(r) -> str:
+    c = r["conditions"]
+    m = c["four flows"]["summary"]
+    v = r["verdict"]
+    if all(v.values()):
+        txt = (f"Reading: with four flows the rotation in the crossing lasts "
+               f"{m['ratio']['mean']:.1f} dwell times (controls at most "
+               f"{r['control_ratio_max']:.2f}) and its sense changes "
+               f"{m['sign_changes']['mean']:.0f} times in 54 windows: roundabout traffic "
+               f"for certain time periods with changing sense of rotation, as the paper "
+               f"describes. It is modest: the rms of 10 s window means is "
+               f"{m['rms_window']['mean']:.2f}, so |Ω| rarely reaches 0.3.")
+    else:
+        txt = ("Reading: the roundabout criteria are not all met in this run "
+               f"({_verdict(v)}); the paper's roundabouts are not reproduced here.")
+    cal = c.get("four flows, calibrated set")
+    if cal:
+        s = cal["summary"]
+        txt += (f" With the calibrated set (step_time 0.7 s) τ/dwell is "
+                f"{s['ratio']['mean']:.2f} and {s['walkers_mean']['mean']:.0f} walkers "
+                f"are in the world (four flows: {m['walkers_mean']['mean']:.0f})"
+                + (": the crossing jams at this inflow." if s["walkers_mean"]["mean"] >
+                   2 * m["walkers_mean"]["mean"] else ".")
+                + " This is why crossing.yaml names its own parameters.")
+    return txt
+
+
+def md_fundamental(r, out):
+    names = list(r["curves"])
+    hdr = "| nominal ρ /m² | " + " | ".join(
+        f"{n}: ρ measured, v m/s (vs Weidmann)" for n in names) + " | Weidmann v at ρ measured (first set) |"
+    sep = "|---" * (len(names) + 2) + "|"
+    lines = []
+    for i, rho in enumerate(ex.FD_DENSITIES):
+        cells = []
+        for n in names:
+            row = r["curves"][n]["rows"][i]
+            cells.append(f"{row['density']:.2f}, {row['speed']:.2f} ({_f(row['rel_err'], pct=True)})")
+        w = r["curves"][names[0]]["rows"][i]["weidmann"]
+        lines.append(f"| {rho:g} | " + " | ".join(cells) + f" | {w:.2f} |")
+    ver = "\n".join(f"- {n}: {_verdict(c['verdict'])} ({_params_line(c['params'])})"
+                    for n, c in r["curves"].items())
+    return f"""## Fundamental diagram (Weidmann 1993)
+
+Unidirectional periodic corridor 30 x 5 m with walls along both sides, walkers start on
+a jittered lattice at their desired speeds (N(1.34, 0.26²) truncated to [0.5, 2.2]);
+density and speed measured in the strip 1 m off the walls (the walls keep walkers away
+from them, so the global density understates the crowding), samples every 1 s over
+30–90 s, {r['seeds']} seeds per density. Reference: Weidmann's curve in Kladek form,
+v(ρ) = 1.34 {{1 − exp[−1.913 (1/ρ − 1/5.4)]}} m/s (physics.md §5), evaluated at the
+measured density.
+
+{_img(r, out)}
+{hdr}
+{sep}
+{chr(10).join(lines)}
+
+Criteria (physics.md E1): speed decreasing; |v/v_W − 1| ≤ 20 % up to 1.5 /m², ≤ 35 % above.
+{ver}
+
+The elliptical potential of Eq7 points along the walking direction, so in a
+unidirectional stream a walker is pushed *forward* by the one behind as much as it is
+held back by the one ahead; with short ellipses (0.4 s) the speed hardly drops with
+density. Longer ellipses, a stronger repulsion and a weaker weight of influences from
+behind (c) restore the drop. Above about 2 /m² the soft potential lets walkers
+overlap and the stream becomes unstable (physics.md §8.8): not a regime this model is
+meant for.
+"""
+
+
+def md_bottleneck(r, out):
+    lines = []
+    for name, c in r["curves"].items():
+        cells = " | ".join(
+            f"{_f(row['flow']['mean'])} ({_f(row['specific'])})"
+            + (f" clogged {row['clogged_seeds']}/{len(row['passed'])}" if row['clogged_seeds'] else "")
+            for row in c["rows"])
+        f = c["fit"]
+        b0 = _f(c["b0"])
+        lines.append(f"| {name} | {cells} | {_f(f['slope'])} | {b0} | {_f(f['r2'], 3)} |")
+    widths = " | ".join(f"b = {w:g} m: J 1/s (J/b)" for w in ex.BN_WIDTHS)
+    sep = "|---" * (len(ex.BN_WIDTHS) + 4) + "|"
+    ver = "\n".join(f"- {n}: {_verdict(c['verdict'])}" for n, c in r["curves"].items())
+    return f"""## Bottleneck flow
+
+{r['walkers']} walkers leave a 10 x 10 m room through a centred exit of width b into a
+2 m corridor; flow J at the corridor's end from the 10 % to the 80 % passing
+(`metrics.steady_flow`; "clogged" = fewer than 80 % passed in 120 s), {r['seeds']} seeds.
+Reference: specific flow about {r['reference_range'][0]}–{r['reference_range'][1]}
+persons/(m s) and flow linear in width (Seyfried et al. 2009 ~1.9 /(m s) for
+b ≈ 0.8–1.2 m [value from recollection, physics.md §6]; Kretz et al. 2006; Liao et al.
+2014: linear up to 5 m).
+
+{_img(r, out)}
+| set | {widths} | slope 1/(m s) | b0 = −intercept/slope m | R² |
+{sep}
+{lines and chr(10).join(lines)}
+
+Criteria: {chr(10)}{ver}
+
+The fit runs over the widths where no seed clogged. The flow is linear in width but
+not proportional to it: J ≈ slope · (b − b0). The offset b0 is the width the wall
+potential U0 exp(−d/R) takes away at the two door posts (with R = 0.2 m a walker
+facing a 0.8 m gap feels 2 x 50 e^(−2.5) m/s² backwards from the posts, more than the
+driving v0/τ = 2.7 m/s²); a shorter wall range R shrinks b0. The slope is the flow per
+metre of *usable* width.
+"""
+
+
+def md_params(r, out):
+    keys = ("lanes", "door", "roundabout", "weidmann", "bottleneck")
+    lines = []
+    for c in r["cards"]:
+        flags = " | ".join("**ok**" if c["ok"][k] else "–" for k in keys)
+        fd = " ".join(f"{100 * e:+.0f}" for e in c["fd_rel_err"])
+        bn = " / ".join(_f(v) for v in c["bn_specific"].values())
+        lines.append(
+            f"| {c['label']} | {flags} | {c['Y']:.2f} / {c['Phi']:.2f} | "
+            f"{c['door_passings']:.0f}, {c['door_reversals']:.0f}, {c['door_z_max']:+.1f} | "
+            f"{_f(c['crossing_ratio'])} | {fd} | {bn} |")
+    crit = "\n".join(f"- {k}: {v}" for k, v in r["criteria"].items())
+    allp = ", ".join(r["all_pass"]) or "none"
+    return f"""## One parameter set
+
+Every set below is run through all five checks ({r['seeds']} seeds each, the same
+scenarios as above, shorter statistics): lanes (lanes.yaml geometry), the 1 m door,
+roundabouts (crossing.yaml geometry, 600 s), Weidmann at 0.5, 1, 1.5, 2 /m², bottleneck
+at 1.2 and 2 m. Criteria:
+{crit}
+
+| set | lanes | door | roundabout | Weidmann | bottleneck | Y / Φ | door: passings, reversals, worst z | τ/dwell | speed error % at 0.5, 1, 1.5, 2 /m² | J/b at 1.2 / 2 m |
+|---|---|---|---|---|---|---|---|---|---|---|
+{chr(10).join(lines)}
+
+Sets passing all five: {allp}. Best single set (most checks passed, the calibrated
+one on a tie): **{r['best']}**.
+
+{_params_findings(r)}
+"""
+
+
+def _params_findings(r) -> str:
+    """The conclusions of the study, worded from the cards (nothing assumed)."""
+    cards = {c["label"]: c for c in r["cards"]}
+    hm = [c for c in r["cards"] if c["label"].startswith("HM95, step_time")]
+    keys = ("lanes", "door", "roundabout", "weidmann", "bottleneck")
+
+    def passing(k, cs):
+        return [f"{c['params']['step_time']:g} s" for c in cs if c["ok"][k]] or ["none"]
+    out = ["With the [HM95] values and only the ellipse step time varied, the checks pass at "
+           "these step times: " + "; ".join(f"{k}: {', '.join(passing(k, hm))}" for k in keys)
+           + "."]
+    both = [c for c in hm if c["ok"]["lanes"] and c["ok"]["weidmann"]]
+    out.append("No step time gives lanes and Weidmann's speeds together with the other "
+               "values at [HM95]." if not both else
+               "Step times giving lanes and Weidmann's speeds together: "
+               + ", ".join(f"{c['params']['step_time']:g} s" for c in both) + ".")
+    cal = cards.get("calibrated")
+    if cal:
+        good = [k for k in keys if cal["ok"][k]]
+        bad = [k for k in keys if not cal["ok"][k]]
+        out.append(f"The calibrated set passes {', '.join(good) or 'nothing'}"
+                   + (f" and fails {', '.join(bad)}." if bad else "."))
+        nb = [c for c in r["cards"] if c["label"].startswith("calibrated,")]
+        lost = [f"{c['label'][len('calibrated, '):]} loses "
+                f"{', '.join(k for k in keys if cal['ok'][k] and not c['ok'][k])}"
+                for c in nb if any(cal["ok"][k] and not c["ok"][k] for k in keys)]
+        if lost:
+            out.append("One change at a time from it: " + "; ".join(lost) + ".")
+    rb = [c for c in r["cards"] if c["ok"]["roundabout"]]
+    if rb:
+        out.append("Roundabout persistence is found with: " + ", ".join(
+            c["label"] for c in rb) + (" — none of which passes Weidmann." if not any(
+                c["ok"]["weidmann"] for c in rb) else "."))
+    out.append("Where no set serves all, each bundled scenario names its own "
+               "(`social_force:` section): lanes.yaml and door.yaml the calibrated set, "
+               "crossing.yaml [HM95] with 0.4 s. Mechanisms (interpretation): the "
+               "ellipse of Eq7 is stretched along the walking direction, so in a stream a "
+               "walker is pushed forward by the one behind nearly as much as the one ahead "
+               "holds it back; a stronger V0 and a smaller weight c of influences from "
+               "behind make speeds fall with density, and a shorter wall range R keeps "
+               "1 m doors and exits passable under the stronger repulsion. Longer "
+               "ellipses spoil the lateral sorting that makes lanes and roundabouts.")
+    return "\n\n".join(out)
+
+
+def md_trails(r, out):
+    if r.get("missing"):
+        return f"""## Trails (way systems)
+
+Not measured in this run: {r['missing']}. Produce with `{r['command']}` (docs/trails.md).
+"""
+    parts = []
+    for kind, rows in r["summary"].items():
+        if kind == "picture_errors":
+            continue
+        lines = "\n".join(
+            f"| {x['q']:g} | {_f(x.get('trail_force_scale'))} | {_f(x.get('lambda_mean'), 3)} "
+            f"[{_f(x.get('lambda_min'), 3)}, {_f(x.get('lambda_max'), 3)}] | "
+            f"{x['collapsed']}/{x['seeds']} | {_f(x.get('contacts_per_walker_s'), 4)} |"
+            for x in rows)
+        parts.append(f"{kind}:\n\n| q 1/s | force scale m/s² | λ mean [min, max] | "
+                     f"collapsed | contact s per walker |\n|---|---|---|---|---|\n{lines}\n")
+    imgs = "".join(_img(r, out, k) for k in range(len(r.get("figures", []))))
+    return f"""## Trails (way systems)
+
+`trail_study.q_sweep` on the bundled way systems (config/triangle.yaml, square.yaml;
+their parameters are in docs/trails.md), {r['seeds']} seeds. λ = (L − L_minimal)/(L_direct
+− L_minimal) of the thresholded trail network: 1 = direct way system, 0 = minimal
+(Steiner) one. Reference: {r['reference']}.
+
+{imgs}
+{chr(10).join(parts)}
+Details, the force balance that limits how far λ falls, and the collapse at large q:
+docs/trails.md.
+"""
+
+
+def md_nondirected(r, out):
+    if r.get("missing"):
+        return f"""## Non-directed trails (paper Fig. 5)
+
+Not measured in this run: {r['missing']}. Produce with `{r['command']}` (docs/nondirected.md).
+"""
+    st = r["stats"]
+    lines = "\n".join(
+        f"| {d:.3g} | {x:.2f} | {st['top5_share']['mean'][i]:.3f} ± {st['top5_share']['sd'][i]:.3f} | "
+        f"{st['coverage']['mean'][i]:.3f} |" for i, (d, x) in enumerate(zip(r["D"], r["D_over_Dcrit"])))
+    c = r["control"]
+    p = r["params"]
+    return f"""## Non-directed trails (paper Fig. 5)
+
+`lattice_study.sweep_D` on config/nondirected.yaml: {p['n_walkers']} walkers on a
+{p['size'][0]} x {p['size'][1]} triangular lattice, {p['steps']} steps, q = {p['q']:g},
+T = {p['T']:g}, γ = {p['gamma']:g}, {r['n_seeds']} seeds; control without feedback.
+Reference: linear stability, D_crit = n̄ q T / γ = {r['d_crit_theory']:.3g}
+(physics.md §4); the paper: "the density of trails increases with D, and above a critical
+value no distinct trails".
+
+{_img(r, out)}
+| D | D / D_crit | top-5 % share | coverage |
+|---|---|---|---|
+{lines}
+| control | | {c['top5_share']['mean']:.3f} ± {c['top5_share']['sd']:.3f} | {c['coverage']['mean']:.3f} |
+
+Measured D_crit (half-way crossing of the top-5 % share): {_f(r['d_crit_measured'], 3)}
+(ratio to theory {_f(r['ratio_measured_theory'])}); from the fluctuations above D_crit:
+{_f(r.get('d_crit_fluctuation'), 3)} (ratio {_f(r.get('ratio_fluctuation_theory'))}).
+Details: docs/nondirected.md.
+"""
+
+
+SECTIONS = {"lanes": md_lanes, "door": md_door, "crossing": md_crossing,
+            "fundamental": md_fundamental, "bottleneck": md_bottleneck, "params": md_params,
+            "trails": md_trails, "nondirected": md_nondirected}
+
+
+def section_md(res: dict, out: str | None) -> str:
+    return SECTIONS[res["name"]](res, out)
+
+
+# --------------------------------------------------------------------------- page
+
+def _git_commit() -> str:
+    try:
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
+                              text=True, timeout=10,
+                              cwd=os.path.dirname(os.path.abspath(__file__))).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "?"
+
+
+def _sets_table() -> str:
+    keys = ("step_time", "V0", "sigma", "tau", "c", "phi_deg", "U0", "R")
+    names = list(ex.PARAMETER_SETS)
+    lines = [f"| {k} | " + " | ".join(f"{ex.PARAMETER_SETS[n][k]:g}" for n in names) + " |"
+             for k in keys]
+    return ("| parameter | " + " | ".join(names) + " |\n|---" * 1 + "|---" * len(names)
+            + "|\n" + "\n".join(lines))
+
+
+def _summary_rows(results: dict) -> str:
+    rows = []
+    r = results.get("lanes")
+    if r:
+        s = r["summary"]
+        rows.append(f"| lanes (Fig. 2) | band index Y / Rex–Löwen Φ, 60–180 s | "
+                    f"{s['Y']['mean']:.2f} / {s['Phi']['mean']:.2f} | control V0 = 0: "
+                    f"{s['Y_control']['mean']:.2f} / {s['Phi_control']['mean']:.2f} | "
+                    f"{_yes(all(r['verdict'].values()))} |")
+    r = results.get("door")
+    if r:
+        one = next(b for b in r["by_width"] if b["width"] == 1.0)
+        w = r["by_width"][-1]
+        rows.append(f"| door oscillation (Fig. 3) | 1 m door: runs-test z, reversals | "
+                    f"z {one['z']['mean']:.1f} (worst {one['z']['max']:.1f}), "
+                    f"{one['reversals']['mean']:.0f} reversals | {w['width']:g} m door: z "
+                    f"{w['z']['mean']:+.1f} | {_yes(all(r['verdict'].values()))} |")
+    r = results.get("crossing")
+    if r:
+        c = r["conditions"]
+        rows.append(f"| roundabouts (Fig. 4) | τ_Ω / dwell | "
+                    f"{c['four flows']['summary']['ratio']['mean']:.2f} | controls ≤ "
+                    f"{r['control_ratio_max']:.2f} | {_yes(all(r['verdict'].values()))} |")
+    r = results.get("fundamental")
+    if r:
+        n, c = next(iter(r["curves"].items()))
+        errs = ", ".join(f"{100 * x['rel_err']:+.0f}" for x in c["rows"])
+        rows.append(f"| fundamental diagram | speed vs Weidmann, % at "
+                    f"{', '.join(f'{d:g}' for d in ex.FD_DENSITIES)} /m² | {errs} | "
+                    f"Weidmann 1993 | {_yes(all(c['verdict'].values()))} |")
+    r = results.get("bottleneck")
+    if r:
+        n, c = next(iter(r["curves"].items()))
+        sp = ", ".join(_f(x["specific"]) for x in c["rows"])
+        rows.append(f"| bottleneck | J/b /(m s) at b = {', '.join(f'{w:g}' for w in ex.BN_WIDTHS)} m; "
+                    f"R² | {sp}; R² {_f(c['fit']['r2'], 3)} | 1.2–2.0, linear | "
+                    f"{_yes(all(c['verdict'].values()))} |")
+    r = results.get("nondirected")
+    if r and not r.get("missing"):
+        rows.append(f"| non-directed trails (Fig. 5) | D_crit measured / theory | "
+                    f"{_f(r['ratio_measured_theory'])} | 1 (linear stability) | – |")
+    r = results.get("trails")
+    if r and not r.get("missing"):
+        tri = r["summary"].get("triangle", [])
+        lam = [x["lambda_mean"] for x in tri if x.get("lambda_mean") is not None]
+        if lam:
+            rows.append(f"| trails (way systems) | λ triangle, smallest → largest q | "
+                        f"{lam[0]:.2f} → {lam[-1]:.2f} | 1 → 0 (HKM97) | – |")
+    return "\n".join(rows)
+
+
+def write_page(results: dict, out: str) -> str:
+    """docs/results.md (``out`` + '.md') from the results of ``ped-sim experiment all``."""
+    page = os.path.normpath(out) + ".md"
+    wall = sum(r.get("wall_s", 0) for r in results.values())
+    first = next((r for r in results.values() if r.get("set")), {})
+    head = f"""# Validation results
+
+Generated by `ped-sim experiment all --out {os.path.normpath(out)}` (do not edit by hand:
+rerun it) on {datetime.date.today().isoformat()}, commit {_git_commit()},
+{os.cpu_count()} CPUs, Python {platform.python_version()}; {wall:.0f} s of wall time.
+Each section: the figure, the measured numbers, the reference and its source, the
+parameter set. Code: `ped_sim_ros/experiments.py` (runs, controls, figures),
+`ped_sim_ros/core/metrics.py` (order parameters), `test/test_phenomena.py` (the same
+phenomena as short tests with thresholds). Formulas and sources: physics.md sections
+5–7 in the project notes.
+
+## Parameter sets
+
+| | | |
+|---|---|---|
+| HM95 | the published values (Helbing & Molnár 1995) | current `SocialForceParams` defaults |
+| HM95, step_time 0.4 s | ellipse step of later implementations | `config/crossing.yaml` |
+| calibrated | best single set of the parameter study below | `config/lanes.yaml`, `config/door.yaml`, fundamental diagram, bottleneck |
+
+{_sets_table()}
+
+All: desired speeds N(1.34, 0.26²) truncated to [0.5, 2.2] m/s, v_max = 1.3 v0, field of
+view 2φ = 200°, integration step 0.05 s, interaction cutoff b ≤ 2 m, no noise.
+
+## Summary
+
+| phenomenon / data | measure | measured | reference / control | criteria met |
+|---|---|---|---|---|
+{_summary_rows(results)}
+
+"""
+    body = "\n".join(section_md(results[n], out) for n in ex.ORDER if n in results)
+    os.makedirs(os.path.dirname(os.path.abspath(page)), exist_ok=True)
+    with open(page, "w", encoding="utf-8") as fh:
+        fh.write(head + body)
+    return page

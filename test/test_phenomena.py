@@ -1,0 +1,191 @@
+"""The paper's phenomena and empirical pedestrian data as measured tests.
+
+Each test runs the real simulator on a bundled scenario (or the experiment's geometry)
+with short runs and few seeds, measures an order parameter, a count or a flow with
+``core.metrics`` and compares it with a threshold whose reason is written beside it.
+The spreads quoted come from 8 seeds of exactly the run the test does (measured with
+this code, December 2026); the full runs and the results page are
+``ped-sim experiment all --out docs/results`` (ped_sim_ros/experiments.py).
+"""
+import math
+
+import numpy as np
+import pytest
+
+from ped_sim_ros import experiments as ex
+from ped_sim_ros.core import metrics
+
+
+# =========================================================================== metrics
+def test_band_index_is_one_for_lanes_and_low_for_a_mixture():
+    y = np.repeat(np.arange(0.05, 10, 0.3), 2)
+    lanes = np.where((y // 2.0) % 2 == 0, 1, -1)          # 2 m wide alternating lanes
+    assert metrics.band_index(y, lanes, 0, 10) > 0.85      # only the lane borders mix
+    mixed = np.tile([1, -1], len(y) // 2)                  # both directions in each strip
+    assert metrics.band_index(y, mixed, 0, 10) == 0.0
+    assert metrics.band_index([], [], 0, 10) == 0.0
+
+
+def test_lane_order_counts_neighbours_in_the_strip():
+    # walkers at one y all walking east: every neighbour is same-direction -> Phi = 1
+    assert metrics.lane_order(np.zeros(5), np.ones(5)) == 1.0
+    # two walkers east and two west at the same y: for each, 1 same, 2 opposite
+    # -> ((1 - 2)/3)^2 = 1/9
+    assert metrics.lane_order(np.zeros(4), [1, 1, -1, -1]) == pytest.approx(1 / 9)
+    # nobody within delta/2: no neighbours, nothing to average
+    assert metrics.lane_order([0.0, 5.0], [1, -1]) == 0.0
+
+
+def test_runs_test_matches_the_textbook_formula():
+    # 3 up then 3 down: runs = 2, mu = 1 + 2*9/6 = 4, var = 2*9*(18-6)/(36*5) = 1.2
+    r = metrics.runs_test([1, 1, 1, -1, -1, -1])
+    assert (r["runs"], r["reversals"]) == (2, 1)
+    assert r["z"] == pytest.approx((2 - 4) / math.sqrt(1.2))
+    # strict alternation has the most runs: z > 0
+    assert metrics.runs_test([1, -1] * 10)["z"] > 3
+    assert metrics.runs_test([1, 1, 1])["z"] == 0.0   # one direction only: no test
+
+
+def test_rotation_order_is_plus_minus_one_for_circling_walkers():
+    a = np.linspace(0, 2 * np.pi, 12, endpoint=False)
+    pos = 3 * np.column_stack([np.cos(a), np.sin(a)])
+    ccw = np.column_stack([-np.sin(a), np.cos(a)])
+    assert metrics.rotation_order(pos, ccw, (0, 0), 5)[0] == pytest.approx(1.0)
+    assert metrics.rotation_order(pos, -ccw, (0, 0), 5)[0] == pytest.approx(-1.0)
+    radial = pos / 3
+    assert metrics.rotation_order(pos, radial, (0, 0), 5)[0] == pytest.approx(0.0, abs=1e-12)
+    assert metrics.rotation_order(pos, ccw, (0, 0), 1)[1] == 0     # nobody inside r = 1
+
+
+def test_lane_chirality_signs_keep_right_as_anticlockwise():
+    # east arm (x > c): eastbound walkers south of the axis, westbound north = keep right
+    pos = np.array([[30, 19], [31, 21], [20, 10], [20.0, 30]])
+    e = np.array([[1, 0], [-1, 0], [0, 1], [0, 1.0]])
+    chi_ew, chi_ns, n_ew, n_ns = metrics.lane_chirality(pos, e, (20, 20), 2.0, 3.0, 15.0)
+    assert (n_ew, n_ns) == (2, 2) and chi_ew == pytest.approx(0.5)
+    assert chi_ns == 0.0                          # both northbound on the axis
+
+
+def test_steady_flow_linear_fit_and_correlation_time():
+    t = np.arange(100) * 0.5                      # one passing every 0.5 s
+    assert metrics.steady_flow(t, 100) == pytest.approx(2.0)
+    assert math.isnan(metrics.steady_flow(t[:50], 100))     # clogged: too few passed
+    with pytest.raises(ValueError, match="lo, hi"):
+        metrics.steady_flow(t, 100, lo=0.9, hi=0.1)
+    f = metrics.linear_fit([1, 2, 3], [3, 5, 7])
+    assert (f["slope"], f["intercept"], f["r2"]) == pytest.approx((2, 1, 1))
+    rng = np.random.default_rng(0)
+    assert metrics.correlation_time(rng.normal(size=2000), 0.5) == 0.5   # white noise
+    slow = np.sin(np.arange(2000) * 2 * np.pi / 400)           # period 200 s at 0.5 s
+    assert 25 < metrics.correlation_time(slow, 0.5) < 50       # cos(2 pi t/200) = 1/e
+
+
+def test_weidmann_values_of_the_reference_table():
+    # physics.md section 5 table (v0 = 1.34, gamma = 1.913, rho_max = 5.4)
+    v = metrics.weidmann_speed([0.5, 1.0, 1.5, 2.0, 3.0])
+    assert np.allclose(v, [1.298, 1.058, 0.807, 0.606, 0.331], atol=1e-3)
+
+
+# =========================================================================== phenomena
+def test_lanes_form_in_counterflow_and_not_without_repulsion():
+    """[HMS94] Fig. 2 with config/lanes.yaml (calibrated set), 120 s, mean over 60-120 s.
+
+    8 seeds: band index Y 0.46-0.77 (mean 0.57), Phi 0.23-0.63 (mean 0.37); V0 = 0
+    control Y 0.27-0.37, Phi 0.07-0.13. Thresholds on the mean of seeds 1-4: Y >= 0.47
+    and Phi >= 0.25 (the worst four of the 8 seeds average 0.51 / 0.29); each control
+    seed (1, 2) must stay below Y 0.4 and Phi 0.15 (its largest of 8: 0.37, 0.13)."""
+    p = ex.scenario_params("lanes")
+    runs = ex.pmap("lanes_run", [{"params": q, "seed": s, "duration": 120, "t_from": 60}
+                                 for q, s in [(p, 1), (p, 2), (p, 3), (p, 4),
+                                              (p.replace(V0=0.0), 1),
+                                              (p.replace(V0=0.0), 2)]])
+    Y = np.mean([r["Y_mean"] for r in runs[:4]])
+    Phi = np.mean([r["Phi_mean"] for r in runs[:4]])
+    ctrl = runs[4:]
+    assert Y >= 0.47 and Phi >= 0.25, (Y, Phi)
+    assert all(c["Y_mean"] < 0.4 and c["Phi_mean"] < 0.15 for c in ctrl), \
+        [(c["Y_mean"], c["Phi_mean"]) for c in ctrl]
+    assert Y - max(c["Y_mean"] for c in ctrl) >= 0.1
+
+
+def test_no_lanes_with_the_published_two_second_step():
+    """The finding behind the calibrated step time: with [HM95] and step_time 2 s the same
+    corridor does not sort (3 seeds x 180 s: Phi 0.11-0.12, Y 0.35; pilots <= 0.16).
+    Threshold Phi < 0.2, the lane test's lower bound, on seed 1 over 60-120 s."""
+    r = ex.lanes_run(ex.make_params(ex.HM95), 1, duration=120, t_from=60)
+    assert r["Phi_mean"] < 0.2, r["Phi_mean"]
+
+
+def test_narrow_door_passed_in_bursts_wide_door_both_ways():
+    """[HMS94] Fig. 3 with config/door.yaml (1 m door, calibrated set), 120 s.
+
+    8 seeds at 1 m: 64-80 passings, 15-26 reversals, runs-test z -5.5 ... -1.5 (mean -3.3);
+    at 3 m: 100 passings, z -1.4 ... +2.0 (mean +0.6). The seeds are independent tests, so
+    they are pooled (Stouffer: sum z / sqrt(k)); seeds 1-4 at 1 m must give <= -4 (the
+    worst four of the 8 give -4.8; -2 would be the 2-sigma level), every seed >= 30
+    passings and >= 2 reversals (physics.md P2); the 3 m door must not cluster: pooled
+    z > -2 (worst four of the 8: -0.6)."""
+    p = ex.scenario_params("door")
+    runs = ex.pmap("door_run", [{"params": p, "seed": s, "width": w}
+                                for w in (1.0, 3.0) for s in (1, 2, 3, 4)])
+    narrow, wide = runs[:4], runs[4:]
+    z_narrow = sum(r["z"] for r in narrow) / math.sqrt(4)
+    z_wide = sum(r["z"] for r in wide) / math.sqrt(4)
+    assert z_narrow <= -4, [r["z"] for r in narrow]
+    assert all(r["n"] >= 30 and r["reversals"] >= 2 for r in narrow), \
+        [(r["n"], r["reversals"]) for r in narrow]
+    assert z_wide > -2, [r["z"] for r in wide]
+    assert min(r["n"] for r in wide) > max(r["n"] for r in narrow)   # wide door: faster
+
+
+def test_roundabout_rotation_outlives_the_walkers_that_make_it():
+    """[HMS94] Fig. 4 with config/crossing.yaml ([HM95], step_time 0.4 s, 0.8 walkers/s
+    per flow), 600 s: correlation time of Omega over the dwell time in the crossing.
+
+    8 seeds: 0.86-2.68 (mean 1.45), 12-20 sign changes of the 10 s window mean; controls
+    (4 seeds each): V0 = 0 0.48-0.49, two flows 0.42-0.43 (0.29-0.66 at 300 s).
+    Thresholds: mean of seeds 1-3 >= 0.8 (worst three of the 8: 1.04), every seed above
+    0.6, the controls below 0.6, and the sense of rotation changes (>= 2 sign changes)."""
+    p = ex.scenario_params("crossing")
+    runs = ex.pmap("crossing_run", [{"params": p, "seed": s} for s in (1, 2, 3)] +
+                   [{"params": p.replace(V0=0.0), "seed": 1},
+                    {"params": p, "seed": 1, "flows": ["east", "north"]}])
+    main, no_rep, two = runs[:3], runs[3], runs[4]
+    ratios = [r["ratio"] for r in main]
+    assert np.mean(ratios) >= 0.8 and min(ratios) > 0.6, ratios
+    assert no_rep["ratio"] < 0.6 and two["ratio"] < 0.6, (no_rep["ratio"], two["ratio"])
+    assert min(r["sign_changes"] for r in main) >= 2
+
+
+def test_speeds_follow_weidmann_with_the_calibrated_set():
+    """Fundamental diagram, unidirectional periodic corridor 30 x 5 m, seed 1, 60 s
+    (mean over 20-60 s), calibrated set. 8 seeds: error vs Weidmann at the measured
+    density -3..+5 % (0.5 /m^2), +10..+13 % (1), +13..+18 % (1.5). Threshold 25 % (the
+    page's criterion is 20 % on longer runs) and speeds strictly decreasing. Contrast:
+    [HM95] with step_time 0.4 s is +84..+91 % at 1.5 /m^2 (8 seeds); it must stay > +50 %
+    (the reason the scenarios do not use it for speeds)."""
+    p = ex.make_params(ex.CALIBRATED)
+    rows = [ex.fd_run(p, 1, rho, duration=60, t_from=20) for rho in (0.5, 1.0, 1.5)]
+    errs = [r["rel_err"] for r in rows]
+    assert all(abs(e) <= 0.25 for e in errs), errs
+    v = [r["speed"] for r in rows]
+    assert v[0] > v[1] > v[2], v
+    fast = ex.fd_run(ex.make_params(ex.HM95_STEP04), 1, 1.5, duration=60, t_from=20)
+    assert fast["rel_err"] > 0.5, fast["rel_err"]
+
+
+def test_bottleneck_flow_is_linear_in_width_within_the_published_range():
+    """100 walkers leave a 10 x 10 m room through exits of 1.2-2.5 m (calibrated set),
+    seed 1. 8 seeds: J/b 1.14-1.30 (1.2 m), 1.21-1.51 (1.6 m), 1.29-1.47 (2 m),
+    1.31-1.48 (2.5 m) persons/(m s). Thresholds: J/b within [1.0, 1.7] at every width
+    (published 1.2-2.0, Seyfried 2009, Liao 2014; margin for one seed) and R^2 >= 0.97 of
+    the line J(b)."""
+    p = ex.make_params(ex.CALIBRATED)
+    widths = (1.2, 1.6, 2.0, 2.5)
+    runs = ex.pmap("bottleneck_run", [{"params": p, "seed": 1, "width": w, "n": 100}
+                                      for w in widths])
+    J = [r["flow"] for r in runs]
+    spec = [j / w for j, w in zip(J, widths)]
+    assert all(1.0 <= s <= 1.7 for s in spec), spec
+    fit = metrics.linear_fit(widths, J)
+    assert fit["r2"] >= 0.97 and fit["slope"] > 0, fit
