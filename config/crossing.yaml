@@ -19,11 +19,11 @@ world:
     - [[18, 40], [18, 22], [0, 22]]
 social_force:
   # This scenario names its own set (docs/results.md "One parameter set"): [HM95] with
-  # the 0.4 s step time of later implementations. It is the only set found in which the
+  # the 0.4 s step time of later implementations, the only set found in which the
   # rotation in the crossing outlives the walkers that make it (correlation time of
-  # Omega / dwell time ~ 1.5 vs <= 0.5 without repulsion or with only two flows); with
-  # the calibrated set of lanes.yaml (step_time 0.7 s) the ratio stays ~ 0.5 and this
-  # crossing jams from ~0.8 walkers/s per flow.
+  # Omega / dwell time 1.5, 4 seeds; <= 0.49 without repulsion or with only two flows).
+  # With the calibrated set of lanes.yaml (step_time 0.8 s, V0 2.5) the ratio is 0.17
+  # and twice as many walkers pile up in this crossing at this inflow.
   step_time: 0.4
 flows:
   - name: east

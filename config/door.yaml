@@ -16,12 +16,12 @@ world:
     - [[10, 5.5], [10, 10]]                          # partition above the door
 social_force:
   # The calibrated set, as in lanes.yaml (docs/results.md "One parameter set"): the 1 m
-  # door is passed in bursts of one direction (runs-test z ~ -4.6, ~18 reversals in
-  # 120 s, 6 seeds); a 3 m door is passed both ways at once. With the [HM95] step time
-  # of 2 s the passings do not cluster (z ~ -0.8).
-  step_time: 0.7
-  V0: 3.5
-  c: 0.35
+  # door is passed in bursts of one direction (runs-test z -4.8, 17 reversals in
+  # 120 s, 4 seeds); a 3 m door is passed both ways at once (z -1.1). With the [HM95]
+  # step time of 2 s only ~24 walkers pass and their order is random (z ~ 0).
+  step_time: 0.8
+  V0: 2.5
+  c: 0.3
   R: 0.1
 flows:
   - name: to_right

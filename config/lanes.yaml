@@ -16,18 +16,19 @@ world:
     - [[0, 10], [50, 10]]
 social_force:
   # The calibrated set of docs/results.md ("One parameter set"): [HM95] values except
-  # these four. With them this corridor forms lanes (band index Y ~ 0.57, Rex-Loewen
-  # Phi ~ 0.36 over 60-180 s, 6 seeds; no-repulsion control Y 0.28, Phi 0.06), the door
-  # scenario oscillates and the speeds follow Weidmann's curve within 20 %.
-  # With the [HM95] step time of 2 s there are no lanes (Y 0.35, Phi 0.11).
-  step_time: 0.7   # s, ellipse step of Eq7 (s_b = v_b * step_time), not the integration step
-  V0: 3.5          # m^2/s^2, pedestrian repulsion (HM95: 2.1)
-  c: 0.35          # weight of influences from behind (HM95: 0.5)
+  # these four. With them this corridor forms lanes (band index Y 0.57, Rex-Loewen
+  # Phi 0.35 over 60-180 s, 4 seeds; no-repulsion control Y 0.32, Phi 0.09), the door
+  # scenario oscillates and the speeds follow Weidmann's curve within 20 % up to
+  # 1.75 /m^2. With the [HM95] step time of 2 s there are no lanes (Y 0.36, Phi 0.12).
+  step_time: 0.8   # s, ellipse step of Eq7 (s_b = v_b * step_time), not the integration step
+  V0: 2.5          # m^2/s^2, pedestrian repulsion (HM95: 2.1)
+  c: 0.3           # weight of influences from behind (HM95: 0.5)
   R: 0.1           # m, range of the wall repulsion (HM95: 0.2)
 flows:
   - name: east
-    # The whole corridor, 0.3 m off the walls (the wall force there is still
-    # U0/R exp(-0.3/0.2) = 11 m/s^2, so nobody starts in the steep part of Eq4).
+    # The whole corridor, 0.3 m off the walls (the wall force there is
+    # U0/R exp(-0.3/R) = 5 m/s^2 with R = 0.1 m, so nobody starts in the steep part
+    # of Eq4).
     source: {rect: [0, 0.3, 50, 9.7]}
     direction: [1, 0]
     initial: 75

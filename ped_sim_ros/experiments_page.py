@@ -88,14 +88,27 @@ each against its own V0 = 0 control;
 |---|---|---|---|---|---|---|---|
 {rows}
 
-The excess over the control is largest at the lowest densities, where a handful of
-walkers sort themselves into separate strips after a few encounters, and falls as
-the corridor fills. A lower critical density below which no lanes form is not seen in
-this corridor and window: with 50 m of periodic corridor every walker meets the
-opposite stream many times within 60 s, so even sparse walkers segregate. Both order
-parameters approach 1 at low density for the control too (few walkers per strip), which
-is why the table normalises by the control.
+{_lanes_density_reading(r['density_sweep'])}
 """
+
+
+def _lanes_density_reading(dens) -> str:
+    ex_y = [d["Y_excess_norm"] for d in dens]
+    lo, hi = dens[0], dens[ex_y.index(max(ex_y))]
+    if ex_y[0] >= 0.5 * max(ex_y):
+        return (f"The normalised excess is already {ex_y[0]:.2f} at {lo['density']:g} /m² "
+                f"({lo['n'] // 2} walkers per direction; largest {max(ex_y):.2f} at "
+                f"{hi['density']:g} /m²) and falls to {ex_y[-1]:.2f} at "
+                f"{dens[-1]['density']:g} /m². A lower critical density below which no "
+                "lanes form is not seen in this corridor and window: with 50 m of periodic "
+                "corridor every walker meets the opposite stream many times within 60 s, "
+                "so even sparse walkers end up in separate strips. At low density both "
+                "order parameters are high for the control too (few walkers per strip), "
+                "which is why the table normalises by it. The paper's \"above a critical "
+                "density\" is therefore not reproduced as a threshold here.")
+    return (f"The normalised excess rises from {ex_y[0]:.2f} at {lo['density']:g} /m² to "
+            f"{max(ex_y):.2f} at {hi['density']:g} /m²: lanes need a minimum density, "
+            "as the paper says.")
 
 
 def md_door(r, out):
@@ -180,7 +193,8 @@ def _crossing_reading(r) -> str:
     cal = c.get("four flows, calibrated set")
     if cal:
         s = cal["summary"]
-        txt += (f" With the calibrated set (step_time 0.7 s) τ/dwell is "
+        txt += (f" With the calibrated set (step_time {ex.CALIBRATED['step_time']:g} s, V0 "
+                f"{ex.CALIBRATED['V0']:g} m²/s²) τ/dwell is "
                 f"{s['ratio']['mean']:.2f} and {s['walkers_mean']['mean']:.0f} walkers "
                 f"are in the world (four flows: {m['walkers_mean']['mean']:.0f})"
                 + (": the crossing jams at this inflow." if s["walkers_mean"]["mean"] >
@@ -348,6 +362,20 @@ def _params_findings(r) -> str:
     return "\n\n".join(out)
 
 
+def _trails_reading(r) -> str:
+    out = []
+    for sw in r["summary"]:
+        lam = [x["lambda_mean"] for x in sw["rows"] if x.get("lambda_mean") is not None]
+        if not lam:
+            continue
+        kind = "trail force" if sw["coupling"] == "force" else "direction coupling"
+        out.append(f"{sw['kind']}, {kind}: λ from {lam[0]:.2f} to {min(lam):.2f}")
+    return ("Range of λ over each sweep: " + "; ".join(out) + ". With the paper's trail "
+            "force (HMS94) the way system stays close to the direct one up to the "
+            "largest q before the collapse; the HKM97 direction coupling carries it to "
+            "the minimal one. Why, and where the collapse sets in: docs/trails.md.")
+
+
 def md_trails(r, out):
     if r.get("missing"):
         return f"""## Trails (way systems)
@@ -355,28 +383,33 @@ def md_trails(r, out):
 Not measured in this run: {r['missing']}. Produce with `{r['command']}` (docs/trails.md).
 """
     parts = []
-    for kind, rows in r["summary"].items():
-        if kind == "picture_errors":
-            continue
+    for sw in r["summary"]:
+        key = sw["key"]
         lines = "\n".join(
-            f"| {x['q']:g} | {_f(x.get('trail_force_scale'))} | {_f(x.get('lambda_mean'), 3)} "
+            f"| {x.get(key, x.get('q')):g} | {_f(x.get('lambda_mean'), 3)} "
             f"[{_f(x.get('lambda_min'), 3)}, {_f(x.get('lambda_max'), 3)}] | "
             f"{x['collapsed']}/{x['seeds']} | {_f(x.get('contacts_per_walker_s'), 4)} |"
-            for x in rows)
-        parts.append(f"{kind}:\n\n| q 1/s | force scale m/s² | λ mean [min, max] | "
-                     f"collapsed | contact s per walker |\n|---|---|---|---|---|\n{lines}\n")
+            for x in sw["rows"])
+        label = ("paper's trail force (HMS94 V_tot), sweep of q [1/s]" if sw["coupling"] ==
+                 "force" else "HKM97 direction coupling (sideways), sweep of kappa [m]")
+        parts.append(f"{sw['kind']}, {label}:\n\n| {key} | λ mean [min, max] | collapsed | "
+                     f"contact s per walker |\n|---|---|---|---|\n{lines}\n")
     imgs = "".join(_img(r, out, k) for k in range(len(r.get("figures", []))))
+    errs = ("\nPicture errors: " + "; ".join(r["picture_errors"]) + "\n") \
+        if r.get("picture_errors") else ""
     return f"""## Trails (way systems)
 
-`trail_study.q_sweep` on the bundled way systems (config/triangle.yaml, square.yaml;
-their parameters are in docs/trails.md), {r['seeds']} seeds. λ = (L − L_minimal)/(L_direct
-− L_minimal) of the thresholded trail network: 1 = direct way system, 0 = minimal
-(Steiner) one. Reference: {r['reference']}.
+`trail_study.q_sweep` on the way systems of config/triangle.yaml and square.yaml (a = 30 m,
+0.1 walkers/s per ordered pair of entries, T = 400 s, footprint 1 m; all settings and
+their reasons in docs/trails.md), {r['seeds']} seeds per value. λ = (L − L_minimal) /
+(L_direct − L_minimal) of the thresholded trail network: 1 = direct way system, 0 =
+minimal (Steiner) one; "collapsed" = the crowd piled up to 3x its free-flow number.
+Reference: {r['reference']}. Pictures: the direction coupling at its largest kappa,
+seed 1.
 
 {imgs}
-{chr(10).join(parts)}
-Details, the force balance that limits how far λ falls, and the collapse at large q:
-docs/trails.md.
+{chr(10).join(parts)}{errs}
+{_trails_reading(r)}
 """
 
 
@@ -476,7 +509,8 @@ def _summary_rows(results: dict) -> str:
     r = results.get("bottleneck")
     if r:
         n, c = next(iter(r["curves"].items()))
-        sp = ", ".join(_f(x["specific"]) for x in c["rows"])
+        sp = ", ".join(_f(x["specific"]) if x["specific"] is not None else "clogged"
+                       for x in c["rows"])
         rows.append(f"| bottleneck | J/b /(m s) at b = {', '.join(f'{w:g}' for w in ex.BN_WIDTHS)} m; "
                     f"R² | {sp}; R² {_f(c['fit']['r2'], 3)} | 1.2–2.0, linear | "
                     f"{_yes(all(c['verdict'].values()))} |")
@@ -486,11 +520,14 @@ def _summary_rows(results: dict) -> str:
                     f"{_f(r['ratio_measured_theory'])} | 1 (linear stability) | – |")
     r = results.get("trails")
     if r and not r.get("missing"):
-        tri = r["summary"].get("triangle", [])
-        lam = [x["lambda_mean"] for x in tri if x.get("lambda_mean") is not None]
-        if lam:
-            rows.append(f"| trails (way systems) | λ triangle, smallest → largest q | "
-                        f"{lam[0]:.2f} → {lam[-1]:.2f} | 1 → 0 (HKM97) | – |")
+        for sw in r["summary"]:
+            if sw["kind"] != "triangle":
+                continue
+            lam = [x["lambda_mean"] for x in sw["rows"] if x.get("lambda_mean") is not None]
+            if lam:
+                rows.append(f"| trails, triangle, {sw['coupling']} coupling | λ, smallest → "
+                            f"largest {sw['key']} | {lam[0]:.2f} → {lam[-1]:.2f} | "
+                            f"1 (direct) → 0 (minimal), HKM97 | – |")
     return "\n".join(rows)
 
 

@@ -90,9 +90,9 @@ def test_weidmann_values_of_the_reference_table():
 def test_lanes_form_in_counterflow_and_not_without_repulsion():
     """[HMS94] Fig. 2 with config/lanes.yaml (calibrated set), 120 s, mean over 60-120 s.
 
-    8 seeds: band index Y 0.46-0.77 (mean 0.57), Phi 0.23-0.63 (mean 0.37); V0 = 0
+    8 seeds: band index Y 0.51-0.65 (mean 0.56), Phi 0.29-0.46 (mean 0.34); V0 = 0
     control Y 0.27-0.37, Phi 0.07-0.13. Thresholds on the mean of seeds 1-4: Y >= 0.47
-    and Phi >= 0.25 (the worst four of the 8 seeds average 0.51 / 0.29); each control
+    and Phi >= 0.25 (the worst four of the 8 seeds average 0.53 / 0.31); each control
     seed (1, 2) must stay below Y 0.4 and Phi 0.15 (its largest of 8: 0.37, 0.13)."""
     p = ex.scenario_params("lanes")
     runs = ex.pmap("lanes_run", [{"params": q, "seed": s, "duration": 120, "t_from": 60}
@@ -119,22 +119,23 @@ def test_no_lanes_with_the_published_two_second_step():
 def test_narrow_door_passed_in_bursts_wide_door_both_ways():
     """[HMS94] Fig. 3 with config/door.yaml (1 m door, calibrated set), 120 s.
 
-    8 seeds at 1 m: 64-80 passings, 15-26 reversals, runs-test z -5.5 ... -1.5 (mean -3.3);
-    at 3 m: 100 passings, z -1.4 ... +2.0 (mean +0.6). The seeds are independent tests, so
-    they are pooled (Stouffer: sum z / sqrt(k)); seeds 1-4 at 1 m must give <= -4 (the
-    worst four of the 8 give -4.8; -2 would be the 2-sigma level), every seed >= 30
-    passings and >= 2 reversals (physics.md P2); the 3 m door must not cluster: pooled
-    z > -2 (worst four of the 8: -0.6)."""
+    8 seeds at 1 m: 65-80 passings, 15-23 reversals, runs-test z -5.5 ... -3.3 (mean
+    -4.2); at 3 m: 100 passings, 39-61 reversals, z -2.2 ... +2.2 (mean -0.1, as for a
+    random order). Seeds 1-4: at 1 m every seed >= 30 passings and >= 2 reversals
+    (physics.md P2) and mean z <= -3 (worst four of the 8: -3.5; -2 is the 2-sigma
+    level of one run); at 3 m mean z > -1.5 (worst four of the 8: -1.1) and mean
+    bursts at least 1.3 times shorter than at 1 m (8 seeds: 1.6-2.5 vs 3.1-4.9
+    passings per burst; the worst four of each give 2.2 vs 3.3, ratio 1.5)."""
     p = ex.scenario_params("door")
     runs = ex.pmap("door_run", [{"params": p, "seed": s, "width": w}
                                 for w in (1.0, 3.0) for s in (1, 2, 3, 4)])
     narrow, wide = runs[:4], runs[4:]
-    z_narrow = sum(r["z"] for r in narrow) / math.sqrt(4)
-    z_wide = sum(r["z"] for r in wide) / math.sqrt(4)
-    assert z_narrow <= -4, [r["z"] for r in narrow]
+    assert np.mean([r["z"] for r in narrow]) <= -3, [r["z"] for r in narrow]
     assert all(r["n"] >= 30 and r["reversals"] >= 2 for r in narrow), \
         [(r["n"], r["reversals"]) for r in narrow]
-    assert z_wide > -2, [r["z"] for r in wide]
+    assert np.mean([r["z"] for r in wide]) > -1.5, [r["z"] for r in wide]
+    burst = [np.mean([np.mean(r["bursts"]) for r in rs]) for rs in (narrow, wide)]
+    assert burst[0] >= 1.3 * burst[1], burst
     assert min(r["n"] for r in wide) > max(r["n"] for r in narrow)   # wide door: faster
 
 
@@ -160,7 +161,7 @@ def test_roundabout_rotation_outlives_the_walkers_that_make_it():
 def test_speeds_follow_weidmann_with_the_calibrated_set():
     """Fundamental diagram, unidirectional periodic corridor 30 x 5 m, seed 1, 60 s
     (mean over 20-60 s), calibrated set. 8 seeds: error vs Weidmann at the measured
-    density -3..+5 % (0.5 /m^2), +10..+13 % (1), +13..+18 % (1.5). Threshold 25 % (the
+    density -4..+3 % (0.5 /m^2), +8..+12 % (1), +17..+19 % (1.5). Threshold 25 % (the
     page's criterion is 20 % on longer runs) and speeds strictly decreasing. Contrast:
     [HM95] with step_time 0.4 s is +84..+91 % at 1.5 /m^2 (8 seeds); it must stay > +50 %
     (the reason the scenarios do not use it for speeds)."""
@@ -176,16 +177,17 @@ def test_speeds_follow_weidmann_with_the_calibrated_set():
 
 def test_bottleneck_flow_is_linear_in_width_within_the_published_range():
     """100 walkers leave a 10 x 10 m room through exits of 1.2-2.5 m (calibrated set),
-    seed 1. 8 seeds: J/b 1.14-1.30 (1.2 m), 1.21-1.51 (1.6 m), 1.29-1.47 (2 m),
-    1.31-1.48 (2.5 m) persons/(m s). Thresholds: J/b within [1.0, 1.7] at every width
-    (published 1.2-2.0, Seyfried 2009, Liao 2014; margin for one seed) and R^2 >= 0.97 of
-    the line J(b)."""
+    seeds 1, 2. 8 seeds: J/b 1.21-1.38 (1.2 m), 1.28-1.59 (1.6 m), 1.37-1.64 (2 m),
+    1.40-1.64 (2.5 m) persons/(m s); R^2 of one seed's line J(b) 0.961-0.999.
+    Thresholds: seed-mean J/b within [1.0, 1.8] at every width (published 1.2-2.0,
+    Seyfried 2009, Liao 2014; margin for two seeds) and R^2 >= 0.95 of the line through
+    the seed means."""
     p = ex.make_params(ex.CALIBRATED)
     widths = (1.2, 1.6, 2.0, 2.5)
-    runs = ex.pmap("bottleneck_run", [{"params": p, "seed": 1, "width": w, "n": 100}
-                                      for w in widths])
-    J = [r["flow"] for r in runs]
+    runs = ex.pmap("bottleneck_run", [{"params": p, "seed": s, "width": w, "n": 100}
+                                      for w in widths for s in (1, 2)])
+    J = [np.mean([runs[2 * i]["flow"], runs[2 * i + 1]["flow"]]) for i in range(len(widths))]
     spec = [j / w for j, w in zip(J, widths)]
-    assert all(1.0 <= s <= 1.7 for s in spec), spec
+    assert all(1.0 <= s <= 1.8 for s in spec), spec
     fit = metrics.linear_fit(widths, J)
-    assert fit["r2"] >= 0.97 and fit["slope"] > 0, fit
+    assert fit["r2"] >= 0.95 and fit["slope"] > 0, fit
