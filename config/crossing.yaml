@@ -24,7 +24,10 @@ social_force:
   # Omega / dwell time 1.5, 4 seeds; <= 0.49 without repulsion or with only two flows).
   # With the calibrated set of lanes.yaml (step_time 0.8 s, V0 2.5) the ratio is 0.17
   # and twice as many walkers pile up in this crossing at this inflow.
-  step_time: 0.4
+  step_time: 0.4   # s, ellipse step of Eq7
+  V0: 2.1          # the [HM95] values, spelled out so that a change of the package
+  c: 0.5           # defaults does not change this scenario
+  R: 0.2
 flows:
   - name: east
     source: {rect: [0.5, 18.5, 3, 21.5]}
