@@ -65,8 +65,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_lazy("ped_sim_ros.lattice_study:cmd_sweep"))
 
     p = sub.add_parser("experiment", help="validation experiments (docs/results.md)")
-    p.add_argument("name", help="lanes, door, crossing, fundamental, bottleneck, trails, "
-                                "nondirected, all")
+    p.add_argument("name", help="lanes, door, crossing, fundamental, bottleneck, params, "
+                                "trails, nondirected, all (PED_SIM_JOBS = worker processes)")
     p.add_argument("--json", action="store_true")
     p.add_argument("--seeds", type=int, default=None)
     p.add_argument("--out", default="out/experiments")

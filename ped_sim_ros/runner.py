@@ -74,10 +74,14 @@ def run_headless(scenario, duration=None, seed=None, progress=True):
     run.trail = trail
     total = float(duration if duration is not None else scenario.duration)
     bar = Progress(total) if progress else None
-    chunk = 1.0
-    t_end = run.sim.time + total
-    while run.sim.time < t_end - 1e-9:
-        run.advance(min(chunk, t_end - run.sim.time))
+    dt = run.sim.params.dt
+    steps = int(round(total / dt))          # whole steps: the run ends on the step grid
+    per_chunk = max(1, int(round(1.0 / dt)))
+    done = 0
+    while done < steps:
+        k = min(per_chunk, steps - done)
+        run.advance_steps(k)
+        done += k
         if bar:
             bar.update(run.sim.time, f"{run.sim.state.n} walkers")
     if bar:

@@ -23,11 +23,17 @@ def test_check_prints_summary(name, capsys):
 @pytest.mark.parametrize("name", SOCIAL)
 def test_bundled_scenario_runs_headless_and_draws(name, tmp_path, capsys):
     pic = tmp_path / f"{name}.png"
-    rc = cli.main(["run", name, "--headless", "--duration", "4", "--picture", str(pic),
-                   "--json"])
+    sc = load_scenario(name)
+    # long enough that the scenario brings in walkers: its initial crowd, or at least
+    # ~20 expected arrivals of its flows (the runs are seeded, so this is deterministic)
+    rate = sum(f.rate for f in sc.flows)
+    has_initial = any(f.initial for f in sc.flows)
+    duration = 4.0 if has_initial else round(min(60.0, max(4.0, 20.0 / max(rate, 1e-9))), 1)
+    rc = cli.main(["run", name, "--headless", "--duration", str(duration), "--picture",
+                   str(pic), "--json"])
     assert rc == 0
     res = json.loads(capsys.readouterr().out)
-    assert res["sim_time"] == pytest.approx(4.0, abs=0.051)
+    assert res["sim_time"] == pytest.approx(duration, abs=0.051)
     assert res["walkers_total"] > 0
     assert res["blocked_steps"] >= 0
     # a real PNG, not an empty file
@@ -48,6 +54,14 @@ def test_malformed_scenario_is_one_clear_line_and_exit_2(tmp_path):
     assert "Traceback" not in err
     assert len(err.splitlines()) == 1
     assert str(bad) in err and "flows[0].rate" in err and "expected" in err
+
+
+def test_duration_off_the_step_grid_ends(capsys):
+    """4.17 s with dt = 0.05 s: the run ends after round(4.17/0.05) = 83 steps (it once
+    looped for ever on the last fraction of a step)."""
+    assert cli.main(["run", "default", "--headless", "--duration", "4.1666", "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["sim_time"] == pytest.approx(83 * 0.05, abs=1e-6)
 
 
 def test_bad_duration_refused(capsys):

@@ -44,7 +44,7 @@ def test_lanes_is_the_periodic_counterflow_corridor():
     s = load_scenario(bundled("lanes"))
     w = s.world
     assert w.bounds == (0, 0, 50, 10) and w.periodic_x
-    assert (s.duration, s.seed, s.social_force.step_time) == (180, 1, 0.4)
+    assert (s.duration, s.seed, s.social_force.step_time) == (180, 1, 0.8)
     assert [(f.initial, f.direction, f.rate) for f in s.flows] == [
         (75, (1.0, 0.0), 0.0), (75, (-1.0, 0.0), 0.0)]
     # the walls are at y = 0 and y = 10 across the whole length
@@ -76,7 +76,7 @@ def test_crossing_is_a_plus_of_4_m_corridors_with_four_inflows():
         assert not segments_intersect(c, end, segs)[0]
     for corner in ([5, 5], [35, 5], [35, 35], [5, 35]):
         assert segments_intersect(c, corner, segs)[0]
-    assert sorted(f.rate for f in s.flows) == [0.5] * 4 and s.duration == 300
+    assert sorted(f.rate for f in s.flows) == [0.8] * 4 and s.duration == 300
     for f in s.flows:       # each flow ends at the opposite end of the plus
         d = f.goals[0].center - f.source.center
         assert np.hypot(*d) > 34

@@ -629,8 +629,11 @@ class ScenarioRun:
         return self.sim.add_walkers(xy, self.flow_routes[i], flow=i, v0=v0)
 
     def advance(self, seconds: float) -> None:
-        steps = int(round(seconds / self.sim.params.dt))
-        for _ in range(steps):
+        """Advance by ``seconds`` rounded to whole integration steps."""
+        self.advance_steps(int(round(seconds / self.sim.params.dt)))
+
+    def advance_steps(self, steps: int) -> None:
+        for _ in range(int(steps)):
             self.sim.step(1)
             for i, k in self.schedule.due(self.sim.time):
                 self.inject(i, k)
