@@ -404,3 +404,15 @@ def test_exponent_floats_without_a_dot_are_numbers():
     sc = scenario_from_dict(data)
     assert sc.duration == 10.0 and sc.social_force.noise == 0.05
     assert sc.flows[0].rate == 0.1
+
+
+def test_social_force_preset_and_overrides():
+    from ped_sim_ros.scenario import scenario_from_dict, ScenarioError
+    base = {"name": "p", "duration": 5, "world": {"bounds": [0, 0, 10, 10]},
+            "flows": [{"name": "a", "source": {"rect": [1, 1, 2, 2]},
+                       "goals": [{"rect": [8, 8, 9, 9]}], "rate": 1}]}
+    sc = scenario_from_dict({**base, "social_force": {"preset": "calibrated", "tau": 0.6}})
+    p = sc.social_force
+    assert (p.step_time, p.V0, p.c, p.R, p.tau) == (0.8, 2.5, 0.3, 0.1, 0.6)
+    with pytest.raises(ScenarioError, match=r"social_force.preset: expected one of"):
+        scenario_from_dict({**base, "social_force": {"preset": "fastest"}})

@@ -141,6 +141,28 @@ class SocialForceParams(_Validated):
     def cos_phi(self) -> float:
         return math.cos(math.radians(self.phi_deg))
 
+    @classmethod
+    def preset(cls, name: str, **overrides) -> "SocialForceParams":
+        """A named parameter set (``PRESETS``), optionally with some fields changed."""
+        if name not in PRESETS:
+            raise ValueError(f"preset: expected one of {', '.join(PRESETS)}, got {name!r}")
+        return cls(**{**PRESETS[name], **overrides})
+
+
+#: Named social force parameter sets (docs/results.md, "One parameter set"):
+#:  hm95        the published values of [HM95], the defaults (ellipse step time 2 s);
+#:  hm95_step04 [HM95] with the 0.4 s step time of later implementations: lanes, door
+#:              oscillations and the only set with roundabouts, but speeds far above
+#:              Weidmann's at density;
+#:  calibrated  the best single set of the parameter study (ped-sim experiment params):
+#:              lanes, door oscillations, Weidmann's speeds and bottleneck flows, not
+#:              roundabouts.
+PRESETS = {
+    "hm95": {},
+    "hm95_step04": {"step_time": 0.4},
+    "calibrated": {"step_time": 0.8, "V0": 2.5, "c": 0.3, "R": 0.1},
+}
+
 
 @dataclass
 class TrailParams(_Validated):

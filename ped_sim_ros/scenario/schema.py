@@ -435,8 +435,17 @@ def scenario_from_dict(data, source: str = "<dict>", base_dir=None,
 def _params(c: _Checker, section, path: str, cls):
     """Construct a params dataclass from overrides; its ValueError gets a field path."""
     names = [f.name for f in dataclasses.fields(cls)]
-    sec = c.mapping(section, path, names)
+    presets = getattr(cls, "preset", None)
+    sec = c.mapping(section, path, names + (["preset"] if presets else []))
     try:
+        if presets and "preset" in sec:
+            sec = dict(sec)
+            name = sec.pop("preset")
+            from ped_sim_ros.core.params import PRESETS
+            if name not in PRESETS:
+                raise ScenarioError(c.source, f"{path}.preset",
+                                    f"expected one of {', '.join(PRESETS)}, got {name!r}")
+            return cls.preset(name, **sec)
         return cls(**sec)
     except ValueError as e:
         msg = str(e)
