@@ -108,12 +108,8 @@ def pmap(name: str, kwargs_list: list, workers: int | None = None) -> list:
     """Run ``name(**kw)`` (a function of this module) for every kw, in processes."""
     jobs = [(name, kw) for kw in kwargs_list]
     workers = _workers() if workers is None else workers
-    if workers <= 1 or len(jobs) <= 1:
-        return [_call(j) for j in jobs]
-    os.environ.setdefault("NUMBA_NUM_THREADS", "1")
-    from concurrent.futures import ProcessPoolExecutor
-    with ProcessPoolExecutor(min(workers, len(jobs))) as ex:
-        return list(ex.map(_call, jobs))
+    from ped_sim_ros.pool import pool_map
+    return pool_map(_call, jobs, workers)
 
 
 def _config_path(name: str) -> Path:

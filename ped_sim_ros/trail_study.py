@@ -830,13 +830,8 @@ def q_sweep(kind: str = "triangle", qs=(0.001, 0.002, 0.004, 0.008, 0.012, 0.016
         raise ValueError(f"key: expected a way-system setting ({sorted(WAY_DEFAULTS)}), "
                          f"got {key!r}")
     jobs = [(kind, key, float(q), int(s), way, pictures) for q in qs for s in seeds]
-    if workers > 1:
-        import os
-        from concurrent.futures import ProcessPoolExecutor
-        os.environ.setdefault("NUMBA_NUM_THREADS", "1")
-        with ProcessPoolExecutor(workers) as ex:
-            return list(ex.map(_sweep_case, jobs))
-    return [_sweep_case(j) for j in jobs]
+    from ped_sim_ros.pool import pool_map
+    return pool_map(_sweep_case, jobs, workers)
 
 
 def _sweep_case(job) -> dict:

@@ -362,3 +362,21 @@ def test_params_reject_bad_values_with_reason():
 def test_grid_refuses_too_short_periodic_corridor():
     with pytest.raises(ValueError, match="periodic corridor"):
         CellGrid.covering((0, 0, 3, 3), 2.0, periodic_x=True)
+
+
+def test_worker_pool_leaves_the_parent_able_to_run_threads():
+    """Sweeps run cases in spawned workers with one numba thread each; the parent's
+    environment must come back unchanged, or numba refuses its parallel kernels later
+    ("Cannot set NUMBA_NUM_THREADS ... once the threads have been launched")."""
+    import operator
+    import os
+    from ped_sim_ros.pool import pool_map
+    before = os.environ.get("NUMBA_NUM_THREADS")
+    sim = Simulation((0, 0, 30, 10), seed=1)
+    d = sim.add_destination(direction=(1, 0))
+    sim.add_walkers(np.random.default_rng(0).uniform(1, 9, (50, 2)), sim.add_route([d]))
+    sim.parallel_min = 0
+    a = sim.compute_accelerations()          # threads launched before the pool
+    assert pool_map(operator.neg, [1, 2, 3], workers=2) == [-1, -2, -3]
+    assert os.environ.get("NUMBA_NUM_THREADS") == before
+    assert np.array_equal(sim.compute_accelerations(), a)  # threads still usable
