@@ -153,12 +153,12 @@ def pysocialforce_case(n: int, density: float) -> dict:
 def bench_peers(quick: bool = False) -> list[dict]:
     rows = []
     sizes = (1000, 10000) if quick else (1000, 10000, 50000, 100000)
-    for n in sizes:
+    for n in sizes:   # the same corridor, side by side, at 1 walker/m^2
         rows.append(_run_case("jupedsim", n, 1.0))
-    rows.append(_run_case("core", 50000, 1.0, 1))
-    rows.append(_run_case("core", 10000, 1.0, 1))
-    for n in (500, 2000):
+        rows.append(_run_case("core", n, 1.0, 1))
+    for n in (500, 2000):  # O(N^2): larger N take minutes per step
         rows.append(_run_case("pysocialforce", n, 1.0))
+        rows.append(_run_case("core", n, 1.0, 1))
     return rows
 
 
