@@ -27,11 +27,13 @@ import numpy as np
 CORRIDOR_WIDTH = 10.0
 
 
-def corridor(n: int, density: float, parallel: bool = True, seed: int = 0, params=None):
-    """Periodic bidirectional corridor of width 10 m holding n walkers at ``density``."""
+def corridor(n: int, density: float, parallel: bool = True, seed: int = 0, params=None,
+             width: float = CORRIDOR_WIDTH, length: float | None = None):
+    """Periodic bidirectional corridor (walls at y = 0 and y = width, x wraps) holding
+    n walkers, half walking each way; its length is n / (density width) unless given."""
     from ped_sim_ros.core import Simulation, SocialForceParams
-    W = CORRIDOR_WIDTH
-    L = n / (density * W)
+    W = float(width)
+    L = float(length) if length is not None else n / (density * W)
     sim = Simulation((0, 0, L, W), walls=[[[0, 0], [L, 0]], [[0, W], [L, W]]],
                      periodic_x=True, params=params or SocialForceParams(), seed=seed,
                      parallel=parallel)

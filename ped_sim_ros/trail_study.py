@@ -880,22 +880,8 @@ def _bench_world(n: int, side: float, seed: int = 0, parallel: bool = True):
     """A square hall side x side (walls at y = 0 and y = side, periodic in x) with n
     walkers, half walking each way: the lead's bench corridor, widened to fill the
     400 x 400 trail grid."""
-    from ped_sim_ros.core import Simulation, SocialForceParams
-    L = side
-    sim = Simulation((0, 0, L, L), walls=[[[0, 0], [L, 0]], [[0, L], [L, L]]],
-                     periodic_x=True, params=SocialForceParams(), seed=seed,
-                     parallel=parallel)
-    de, dw = sim.add_destination(direction=(1, 0)), sim.add_destination(direction=(-1, 0))
-    re, rw = sim.add_route([de]), sim.add_route([dw])
-    rng = np.random.default_rng(seed)
-    xy = np.column_stack([rng.uniform(0, L, n), rng.uniform(0.3, L - 0.3, n)])
-    half = n // 2
-    v = sim.sample_speeds(n)
-    sim.add_walkers(xy[:half], re, 0, v0=v[:half],
-                    vel=np.column_stack([v[:half], np.zeros(half)]))
-    sim.add_walkers(xy[half:], rw, 1, v0=v[half:],
-                    vel=np.column_stack([-v[half:], np.zeros(n - half)]))
-    return sim
+    from ped_sim_ros.bench import corridor
+    return corridor(n, 0.0, parallel=parallel, seed=seed, width=side, length=side)
 
 
 def _time_steps(sim, steps: int, repeats: int = 5) -> float:
