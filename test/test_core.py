@@ -319,6 +319,21 @@ def test_walker_on_the_axis_of_a_symmetric_block_gets_around_it():
     assert sim.state.n == 0, f"stuck at {sim.state.pos}"
 
 
+def test_walls_set_after_the_destination_reroute_its_walkers():
+    """set_walls (ROS SetMap) gives existing destinations route fields; the walkers'
+    desired directions must use them at once, not the straight line into the new wall."""
+    sim = Simulation((0, -12, 20, 12), seed=0)
+
+    class Circle:
+        kind = "circle"
+        data = (18.0, 0.0, 0.5)
+    d = sim.add_destination(area=Circle(), radius=0.3)
+    sim.add_walkers([[2, 0]], sim.add_route([d]), v0=1.3)
+    assert sim.desired_directions()[0, 0] > 0.99       # open ground: straight
+    sim.set_walls(walls=[[[10, -10], [10, 6]]])
+    assert sim.desired_directions()[0, 1] > 0.5        # around the wall's end at y = 6
+
+
 def test_too_short_periodic_world_is_refused_at_construction():
     with pytest.raises(ValueError, match="periodic corridor"):
         Simulation((0, 0, 4, 4), periodic_x=True)

@@ -1,11 +1,12 @@
-"""Cell-list neighbour search in O(N), swappable without touching the force law.
+"""The grid of square cells used for neighbour search in O(N).
 
-Walkers are binned into square cells of side >= the interaction radius (see
-``forces.interaction_radius``); a walker's partners are then all in its own and the eight
-surrounding cells. Binning is a counting sort, two passes over the walkers. Walkers
-outside the grid are clamped into the border cells, which keeps neighbouring walkers in
-neighbouring cells (clamping is monotone), so nobody is lost, only the border cells get
-fuller. With ``periodic_x`` the columns wrap and partners are taken at minimum image.
+``CellGrid`` is the geometry (origin, cell side, counts; with ``periodic_x`` the columns
+wrap and the cell side divides the period exactly). Two things are binned on it:
+``forces.pack_by_ellipse`` lists each walker in every cell its interaction ellipse
+touches (the pair kernel then scans a walker's own cell only), and ``bin_walkers``
+sorts the walkers themselves by cell, a counting sort in two passes, so that the kernel
+visits neighbours one after the other. Points outside the grid are clamped into the
+border cells; clamping is monotone, so nobody is lost, only the border cells get fuller.
 """
 from __future__ import annotations
 
@@ -38,7 +39,8 @@ class CellGrid:
             nx = max(int(lx // radius), 1)
             cell_x = lx / nx
             if nx < 3:
-                # Fewer than three columns would list a column twice among the neighbours.
+                # a periodic corridor this short cannot hold the interaction reach either
+                # (Simulation checks the exact bound: twice the reach)
                 raise ValueError(f"periodic corridor of length {lx} m is shorter than three "
                                  f"interaction radii ({radius:.2f} m)")
         else:
@@ -50,9 +52,8 @@ class CellGrid:
             nx = max(int(math.ceil(lx / radius)), 1)
             ny = max(int(math.ceil(ly / radius)), 1)
             cell_x = lx / nx if periodic_x else radius
-        # One cell size in both directions keeps the kernel simple: cell_x >= radius.
-        return cls(float(xmin), float(ymin), float(max(cell_x, radius) if not periodic_x
-                                                   else cell_x), nx, ny, periodic_x,
+        # one cell side in x and y (cell_x == radius unless the period rounds it)
+        return cls(float(xmin), float(ymin), float(cell_x), nx, ny, periodic_x,
                    float(lx) if periodic_x else 0.0)
 
     def bin(self, pos: np.ndarray, n: int):

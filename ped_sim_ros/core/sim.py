@@ -22,7 +22,9 @@ from . import forces
 from .neighbours import CellGrid
 from .params import SocialForceParams
 from .state import CrowdState
-from .world import BorderField, RouteField, grid_outline_segments, route_direction
+from .geometry import point_in_polygon
+from .world import (BorderField, RouteField, grid_outline_segments, guard_crossings,
+                    route_direction)
 
 # destination kinds in the numba tables
 _RECT, _CIRCLE, _DIRECTION = 0, 1, 2
@@ -181,6 +183,7 @@ class Simulation:
                 d.route = -1
         self._route_fields = fields
         self._restack_routes()
+        self._tables_key = None  # destinations' route indices changed
 
     def walkable(self, points, clearance: float = 0.2) -> np.ndarray:
         """Inside the bounds, off the walls by ``clearance``, not inside an obstacle or an
@@ -193,16 +196,9 @@ class Simulation:
             ok[ok] = self.borders.distance(pts[ok]) >= clearance
         for poly in self._obstacles:
             if ok.any():
-                ok[ok] &= ~_points_in_polygon(pts[ok], poly)
-        occ = self._occupancy
-        if occ is not None and ok.any():
-            mask = occ.occupied_mask()
-            c = np.floor((pts[ok, 0] - occ.origin[0]) / occ.resolution).astype(int)
-            r = np.floor((pts[ok, 1] - occ.origin[1]) / occ.resolution).astype(int)
-            inside = (r >= 0) & (r < mask.shape[0]) & (c >= 0) & (c < mask.shape[1])
-            bad = np.zeros(len(c), bool)
-            bad[inside] = mask[r[inside], c[inside]]
-            ok[ok] &= ~bad
+                ok[ok] &= ~point_in_polygon(pts[ok], poly)
+        if self._occupancy is not None and ok.any():
+            ok[ok] &= ~self._occupancy.blocked_at(pts[ok])
         return ok
 
     # ----------------------------------------------------------------- destinations
@@ -228,7 +224,8 @@ class Simulation:
 
     def _make_route(self, d: Destination) -> RouteField:
         def goal_mask(centers):
-            dist = _dest_distance(centers, d.kind, d.param)
+            dist = _dest_distance(np.ascontiguousarray(centers, np.float64), d.kind,
+                                  np.array(d.param, np.float64))
             return dist <= max(d.radius, 0.5 * self.route_resolution)
         return RouteField(self.bounds, self.borders, goal_mask, self.route_resolution)
 
@@ -379,12 +376,13 @@ class Simulation:
                                                p.cutoff, g.x0, g.y0, g.cell, g.nx, g.ny,
                                                g.periodic_x, g.period)
         # Threads pay from about a thousand walkers on; below, their start-up costs more
-        # than they save (bench: 38 walkers 0.07 ms on one thread, ~1 ms on two).
+        # than they save (bench, 1,000 walkers: 0.44 ms on one thread, 0.31 ms on two;
+        # a few dozen walkers were measured slower on two threads than on one).
         use_threads = self.parallel and n >= self.parallel_min
         kernel = forces.social_forces_parallel if use_threads else forces.social_forces_serial
         b = self.borders
         # visit walkers cell by cell: neighbours in a cell scan the same candidate list,
-        # which then stays in cache (measured: -30 % kernel time at 10,000 walkers)
+        # which then stays in cache (measured: 14.5 -> 13.6 ms at 10,000 walkers, 2 /m^2)
         _, aorder = g.bin(st.raw("pos"), n)
         kernel(aorder, st.raw("pos"), st.raw("vel"), edes, st.raw("v0"), st.raw("tau"), n,
                start, pk, pid, g.x0, g.y0, g.cell, g.nx, g.ny, g.periodic_x, g.period,
@@ -415,7 +413,7 @@ class Simulation:
             forces.integrate(st.raw("pos"), st.raw("vel"), acc, st.raw("v0"), n, p.dt,
                              p.max_speed_factor, kick)
             b = self.borders
-            self.blocked_steps += forces.guard_crossings(
+            self.blocked_steps += guard_crossings(
                 old, st.raw("pos"), st.raw("vel"), n, b.segs, b.obj, b.start, b.items,
                 b.x0, b.y0, b.cell, b.nx, b.ny)
             if self.periodic_x:
@@ -459,33 +457,6 @@ class Simulation:
             self.removed_log.append(removed)
 
 
-def _points_in_polygon(pts: np.ndarray, poly: np.ndarray) -> np.ndarray:
-    x, y = pts[:, 0], pts[:, 1]
-    inside = np.zeros(len(pts), bool)
-    xs, ys = poly[:, 0], poly[:, 1]
-    j = len(poly) - 1
-    for i in range(len(poly)):
-        cond = ((ys[i] > y) != (ys[j] > y))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            xint = (xs[j] - xs[i]) * (y - ys[i]) / (ys[j] - ys[i]) + xs[i]
-        inside ^= cond & (x < xint)
-        j = i
-    return inside
-
-
-def _dest_distance(points, kind, param):
-    pts = np.asarray(points, float)
-    if kind == _RECT:
-        x0, y0, x1, y1 = param
-        dx = np.maximum(np.maximum(x0 - pts[:, 0], 0), pts[:, 0] - x1)
-        dy = np.maximum(np.maximum(y0 - pts[:, 1], 0), pts[:, 1] - y1)
-        return np.hypot(dx, dy)
-    if kind == _CIRCLE:
-        x, y, r = param[0], param[1], param[2]
-        return np.maximum(np.hypot(pts[:, 0] - x, pts[:, 1] - y) - r, 0.0)
-    return np.full(len(pts), np.inf)
-
-
 @njit(cache=True)
 def _nearest_in_dest(px, py, kind, p):
     if kind == 0:
@@ -496,6 +467,17 @@ def _nearest_in_dest(px, py, kind, p):
     if d <= p[2] or d == 0.0:
         return px, py
     return p[0] + dx * p[2] / d, p[1] + dy * p[2] / d
+
+
+@njit(cache=True)
+def _dest_distance(points, kind, param):
+    """Distance from each point to a destination area (0 inside), as the kernels see it."""
+    out = np.empty(points.shape[0])
+    p = np.asarray(param, np.float64)
+    for i in range(points.shape[0]):
+        qx, qy = _nearest_in_dest(points[i, 0], points[i, 1], kind, p)
+        out[i] = math.sqrt((qx - points[i, 0]) ** 2 + (qy - points[i, 1]) ** 2)
+    return out
 
 
 @njit(cache=True)

@@ -151,21 +151,12 @@ class BorderField:
         pts = np.ascontiguousarray(np.asarray(points, np.float64).reshape(-1, 2))
         return _border_distance(pts, *self.arrays())
 
-    def crosses(self, p: np.ndarray, q: np.ndarray) -> np.ndarray:
-        """For each move p[i] -> q[i]: does it touch a border? (moves shorter than reach)."""
-        p = np.ascontiguousarray(np.asarray(p, np.float64).reshape(-1, 2))
-        q = np.ascontiguousarray(np.asarray(q, np.float64).reshape(-1, 2))
-        out = np.zeros(len(p), np.bool_)
-        _crosses(p, q, out, *self.arrays())
-        return out
-
 
 @njit(cache=True)
 def _border_distance(pts, segs, obj, start, items, x0, y0, cell, nx, ny):
     out = np.full(pts.shape[0], np.inf)
     for i in range(pts.shape[0]):
-        cx, cy = cell_of(pts[i, 0], pts[i, 1], x0, y0, cell, nx, ny)
-        k = cy * nx + cx
+        k = bucket_of(pts[i, 0], pts[i, 1], x0, y0, cell, nx, ny)
         for j in range(start[k], start[k + 1]):
             s = items[j]
             d = _point_segment_dist(pts[i, 0], pts[i, 1], segs[s, 0], segs[s, 1],
@@ -176,16 +167,40 @@ def _border_distance(pts, segs, obj, start, items, x0, y0, cell, nx, ny):
 
 
 @njit(cache=True)
-def _crosses(p, q, out, segs, obj, start, items, x0, y0, cell, nx, ny):
-    for i in range(p.shape[0]):
-        cx, cy = cell_of(p[i, 0], p[i, 1], x0, y0, cell, nx, ny)
-        k = cy * nx + cx
-        for j in range(start[k], start[k + 1]):
-            s = items[j]
-            if segments_cross(p[i, 0], p[i, 1], q[i, 0], q[i, 1],
+def guard_crossings(old, pos, vel, n, segs, seg_obj, bstart, bitems, bx0, by0, bcell,
+                    bnx, bny):
+    """Cancel any step old[i] -> pos[i] that touches a border: the walker stays where it
+    was and keeps only the velocity component along the wall. Steps are shorter than
+    the bucket reach, so the buckets of the old position hold every segment a step can
+    touch. Returns the number of cancelled steps."""
+    hits = 0
+    if segs.shape[0] == 0:
+        return 0
+    for i in range(n):
+        px, py = old[i, 0], old[i, 1]
+        k = bucket_of(px, py, bx0, by0, bcell, bnx, bny)
+        for jj in range(bstart[k], bstart[k + 1]):
+            s = bitems[jj]
+            if segments_cross(px, py, pos[i, 0], pos[i, 1],
                               segs[s, 0], segs[s, 1], segs[s, 2], segs[s, 3]):
-                out[i] = True
+                pos[i, 0] = px
+                pos[i, 1] = py
+                sx, sy = segs[s, 2] - segs[s, 0], segs[s, 3] - segs[s, 1]
+                l2 = sx * sx + sy * sy
+                if l2 > 0.0:
+                    vt = (vel[i, 0] * sx + vel[i, 1] * sy) / l2
+                    vel[i, 0] = vt * sx
+                    vel[i, 1] = vt * sy
+                hits += 1
                 break
+    return hits
+
+
+@njit(cache=True)
+def bucket_of(px, py, x0, y0, cell, nx, ny):
+    """Index of the bucket holding (px, py) (clamped onto the grid)."""
+    cx, cy = cell_of(px, py, x0, y0, cell, nx, ny)
+    return cy * nx + cx
 
 
 def grid_outline_segments(blocked: np.ndarray, x0: float, y0: float, res: float):
