@@ -187,13 +187,18 @@ def test_run_hooks_export_the_ros_run_recording(recording, tmp_path):
     assert fps == pytest.approx(5.0)                      # 20 Hz recording, every 4th
 
 
-def test_run_command_writes_trajectories_in_ros_mode(tmp_path, capsys):
+def test_run_command_writes_trajectories_in_ros_mode(tmp_path, capsys, monkeypatch):
     """``ped-sim run S --trajectories OUT`` with the ROS nodes: the run is recorded to a
-    temporary MCAP, exported at the asked rate and the temporary file removed."""
+    temporary MCAP, exported at the asked rate and the temporary file removed. The
+    temporary directory is the test's own, so other runs on the machine cannot add
+    files to what is compared."""
     import glob
     import tempfile
 
     from ped_sim_ros.cli.main import main
+    own_tmp = tmp_path / "tmp"
+    own_tmp.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(own_tmp))
     pattern = os.path.join(tempfile.gettempdir(), "ped_sim_run_*.mcap")
     before = set(glob.glob(pattern))
     out = tmp_path / "lanes.csv"
