@@ -13,11 +13,12 @@ creates all of it, each callback is a few lines calling into:
 * publishes (ros/publishing.py), every 1/``publish_rate`` s of *sim* time, stamped with
   sim time and ``frame_id``: ``pedestrians`` (geometry_msgs/PoseArray),
   ``pedestrians_cloud`` (sensor_msgs/PointCloud2), ``pedestrian_markers``
-  (visualization_msgs/MarkerArray); every physics step ``/clock`` (rosgraph_msgs/Clock,
-  absolute: the ``clock_topic`` parameter);
-  on every change of the world ``map`` (nav_msgs/OccupancyGrid, transient local); with
-  trails every 1/``trail_rate`` s ``trail_potential`` (OccupancyGrid 0..100) and
-  ``trail_potential_raw`` (sensor_msgs/Image 32FC1).
+  (visualization_msgs/MarkerArray), all in ascending walker id; every physics step
+  ``/clock`` (rosgraph_msgs/Clock, absolute: the ``clock_topic`` parameter); on every
+  change of the world ``map`` (nav_msgs/OccupancyGrid, transient local); with trails
+  every 1/``trail_rate`` s ``trail_potential`` (OccupancyGrid 0..100, transient local)
+  and ``trail_potential_raw`` (sensor_msgs/Image 32FC1); once per wall second
+  ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, ros/diagnostics.py).
 * services: ``spawn``, ``remove`` (rcl_interfaces/SetParameters), ``spawn_walker``
   (nav_msgs/GetPlan), ``reset``, ``clear_trails`` (std_srvs/Trigger), ``pause``
   (std_srvs/SetBool), ``set_map`` (nav_msgs/SetMap), ``get_map`` (nav_msgs/GetMap).
@@ -31,23 +32,35 @@ creates all of it, each callback is a few lines calling into:
   ``<robot>/social_metrics``.
 * one timer steps the physics so that sim time follows ``real_time_factor`` x wall
   time (ros/pacing.py); it runs on the steady clock, so ``use_sim_time`` (true in a
-  Nav2 launch) changes nothing: this node is the clock's source.
+  Nav2 launch) changes nothing: this node is the clock's source. The kernels are
+  compiled first, on a world of their own (core/warmup.py), so that the first steps are
+  not taken for falling behind.
+* bounds (scenario/limits.py, the scenario files' own): a spawn must fit its source
+  area (the jam density) and one request places at most MAX_SPAWN_PER_REQUEST walkers;
+  max_walkers, the world and its grids must fit the memory budget; a new world is
+  built first and committed last (ros/world.py).
 
 Everything runs in the executor's thread: service callbacks run between physics
 steps, so no locks are needed. Every request is validated; a NaN never reaches a
 message.
+
+(Over 600 lines: the parameter table and one short method per topic, service and kind
+of change; what they do is in the modules named above.)
 """
 from __future__ import annotations
 
+import math
 import sys
 import time
 import traceback
 
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseArray
 from nav_msgs.msg import OccupancyGrid
 from nav_msgs.srv import GetMap, GetPlan, SetMap
 from rcl_interfaces.msg import SetParametersResult
 from rcl_interfaces.srv import SetParameters
+from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image, PointCloud2
@@ -59,7 +72,9 @@ from ..core.maps import OccupancyMap
 from ..core.lattice import LatticeParams
 from ..core.params import SocialForceParams, TrailParams
 from ..core.spawning import DEFAULT_GOAL_RADIUS, SpawnError, Spawner
-from . import context, engines, pacing, publishing
+from ..core.warmup import warm_up
+from ..scenario import limits
+from . import context, diagnostics, engines, pacing, publishing
 from . import services as sv
 from . import world as wd
 from .engines import MODELS, LatticeEngine, SocialForceEngine
@@ -69,6 +84,22 @@ from .publishing import LATCHED, QOS, Publishing
 from .robots import Robots
 from .services import RequestError
 from .world import World
+
+
+
+def _budget() -> int:
+    """The memory budget for the parameter table (an unreadable $PED_SIM_MEMORY_BUDGET
+    is refused when the node starts)."""
+    try:
+        return limits.memory_budget()
+    except ValueError:
+        return limits.DEFAULT_MEMORY_BUDGET
+
+
+#: The largest max_walkers the memory budget allows (scenario/limits.py); the default
+#: is 200,000 (scenario.limits.MAX_WALKERS), or half of this with a budget too small
+#: for that (room for the world).
+MAX_WALKERS = limits.max_walkers_for(_budget())
 
 #: The node's own parameters (ranges: lo, hi), declared in this order.
 PARAMETERS = (
@@ -85,8 +116,11 @@ PARAMETERS = (
              "crowd is in)", read_only=True),
     Declared("seed", 0, "seed of the simulation's random numbers; a reset reseeds with it",
              0, 2**62),
-    Declared("max_walkers", 200000, "spawn requests beyond this many live walkers are "
-             "refused", 1, 10**8),
+    Declared("max_walkers", min(limits.MAX_WALKERS, MAX_WALKERS // 2), "spawn requests "
+             "beyond this many live walkers are refused; the range is what the memory "
+             f"budget ({limits.MEMORY_BUDGET_ENV}, default 4 GiB) holds at "
+             f"{limits.NODE_WALKER_BYTES} bytes per walker, less what the world's grids "
+             "take (scenario/limits.py)", 1, MAX_WALKERS),
     Declared("publish_markers", True, "publish pedestrian_markers (skipped anyway with no "
              "subscriber)"),
     Declared("marker_scale", 1.0, "arrow length = speed x marker_scale [s]", 0.0, 100.0),
@@ -155,7 +189,7 @@ class SimNode(Node):
         p = self.params = Parameters(self, PARAMETERS, MODEL_PARAMETERS)
         self.frame_id = p("frame_id")
         self.stats = {"steps": 0, "frames": 0, "step_s": 0.0, "publish_s": 0.0,
-                      "spawned": 0, "refused": 0, "lost_nonfinite": 0}
+                      "step_max_s": 0.0, "spawned": 0, "refused": 0, "lost_nonfinite": 0}
 
         self.sf_params = p.collect(SocialForceParams, "social_force")
         self.trail_params = p.collect(TrailParams, "trail")
@@ -163,6 +197,7 @@ class SimNode(Node):
         if p("map_file"):
             self.world.occupancy, self.world.bounds = wd.load_map_file(p("map_file"))
             p.set_quietly(wd.as_parameters(self.world))
+        self._check_memory("world", self.world)
         self._new_simulation(t0=0.0)
         self.engine = self._new_engine(p("model"), t0=0.0)
 
@@ -174,8 +209,9 @@ class SimNode(Node):
         self.pub_clock = out.publisher(
             Clock, pacing.checked_topic(self, p("clock_topic"), "clock_topic"), QOS)
         self.pub_map = out.publisher(OccupancyGrid, "map", LATCHED)
-        self.pub_trail = out.publisher(OccupancyGrid, "trail_potential", QOS)
+        self.pub_trail = out.publisher(OccupancyGrid, "trail_potential", LATCHED)
         self.pub_trail_raw = out.publisher(Image, "trail_potential_raw", QOS)
+        self.pub_diagnostics = out.publisher(DiagnosticArray, diagnostics.TOPIC, QOS)
 
         self.create_service(SetParameters, "spawn", self._on_spawn)
         self.create_service(GetPlan, "spawn_walker", self._on_spawn_walker)
@@ -195,6 +231,11 @@ class SimNode(Node):
         p.on_change(self._apply_changes)
 
         self.paused = bool(p("start_paused"))
+        self.health = diagnostics.Health(f"{self.get_fully_qualified_name().lstrip('/')}: "
+                                         "simulation", self.get_logger())
+        self.create_timer(diagnostics.PERIOD_S, self._publish_diagnostics,
+                          clock=pacing.wall_clock())
+        self._warm_up()
         self.pacing = pacing.Pacing(lambda: self.engine.time, self.engine.time)
         self._timer = self.create_timer(self._timer_period(), self._on_tick,
                                         clock=pacing.wall_clock())
@@ -231,6 +272,7 @@ class SimNode(Node):
         self._publish_clock()
         if self.out.stale:
             self.publish_frame()
+        self.out.keep_markers()
 
     def step_once(self) -> None:
         """One physics step, /clock, and the frame / trail messages that fall due. An
@@ -247,8 +289,10 @@ class SimNode(Node):
                                     + traceback.format_exc())
             self.set_paused(True)
             return
+        took = time.perf_counter() - t0
         self.stats["steps"] += 1
-        self.stats["step_s"] += time.perf_counter() - t0
+        self.stats["step_s"] += took
+        self.stats["step_max_s"] = max(self.stats["step_max_s"], took)
         self._publish_clock()
         t, dt = self.engine.time, self.engine.dt
         if robots:
@@ -299,30 +343,53 @@ class SimNode(Node):
 
     def publish_frame(self) -> None:
         """pedestrians, pedestrians_cloud, pedestrian_markers of the current state."""
-        markers = self.pub_markers if self.params("publish_markers") else None
+        p = self.params
+        markers = self.pub_markers if p("publish_markers") else None
+        lifetime = publishing.marker_lifetime(p("publish_rate"), p("real_time_factor"),
+                                              getattr(self.pacing, "achieved_rtf", math.nan))
         ns = self._time_ns()
         ids, xy, vel = self.out.frame(self.engine, ns, self.pub_poses, self.pub_cloud, markers,
-                                      self.params("marker_scale"))
+                                      p("marker_scale"), lifetime)
         if isinstance(self.engine, SocialForceEngine):
             self.fleet.frame(self.sim, ns, ids, xy, vel, self.engine.dt)
 
     def _publish_trail(self) -> None:
-        if self.out.wanted(self.pub_trail) or self.out.wanted(self.pub_trail_raw):
-            grids = publishing.trail_grids(self.engine, self.trail,
-                                           float(self.trail_params.resolution),
-                                           self.params("trail_reference"))
-            self.out.trail(grids, self._time_ns(), self.pub_trail, self.pub_trail_raw)
+        """The trail grids (the latched one whether or not anyone listens)."""
+        if self.trail is None and not isinstance(self.engine, LatticeEngine):
+            return
+        grids = publishing.trail_grids(self.engine, self.trail,
+                                       float(self.trail_params.resolution),
+                                       self.params("trail_reference"))
+        self.out.trail(grids, self._time_ns(), self.pub_trail, self.pub_trail_raw)
 
-    def map_grid(self) -> OccupancyMap:
-        """The walls as an occupancy grid: the map topic and the GetMap reply."""
+    def _publish_diagnostics(self) -> None:
+        """/diagnostics, once per wall second (ros/diagnostics.py)."""
+        ns = self._time_ns()
+        msg = self.health.array(publishing.stamp(ns), sim_time=self.time, walkers=self.engine.n,
+                                paused=self.paused, rtf=self.params("real_time_factor"),
+                                stats=self.stats, removed_outside=self.sim.removed_outside,
+                                refused=self.stats["refused"] + self.params.refused)
+        self.out.diagnostics(self.pub_diagnostics, msg, ns)
+
+    def map_grid(self, world: World | None = None, changes: dict | None = None) -> OccupancyMap:
+        """The walls (of ``world``, default the node's; map_resolution with pending
+        ``changes``) as an occupancy grid: the map topic and the GetMap reply."""
+        res = self.params("map_resolution", changes)
         if isinstance(self.engine, LatticeEngine):
             ew, eh = self.engine.model.extent
-            return OccupancyMap.from_geometry((0.0, 0.0, ew, eh), self.params("map_resolution"))
-        return wd.map_grid(self.world, self.params("map_resolution"))
+            return OccupancyMap.from_geometry((0.0, 0.0, ew, eh), res)
+        return wd.map_grid(world or self.world, res)
 
-    def _publish_map(self) -> None:
-        self._map = self.map_grid()
-        self.out.map(self.pub_map, self._map, self._time_ns())
+    def _publish_map(self, grid: OccupancyMap | None = None, data: bytes | None = None) -> None:
+        self._map = grid if grid is not None else self.map_grid()
+        self.out.map(self.pub_map, self._map, self._time_ns(), data)
+
+    def _warm_up(self) -> None:
+        """Compile the kernels before pacing starts (core/warmup.py); not counted in the
+        step statistics."""
+        took = warm_up(self.sf_params, self.trail_params,
+                       self.params.collect(LatticeParams, "lattice"))
+        self.get_logger().info(f"kernels warmed up in {took:.2f} s")
 
     # ---------------------------------------------------------------- the model
     def _new_simulation(self, t0: float) -> None:
@@ -333,6 +400,20 @@ class SimNode(Node):
         self.spawner = Spawner(self.sim)
         self.trail = engines.attach_trail(self.sim, None, self.trail_params)
         self.sim.body_radius = float(self.params("walker_body_radius"))
+        self.spawner.max_density = limits.MAX_DENSITY
+        self._update_route_budget()
+
+    def _check_memory(self, what: str, world: World, changes: dict | None = None) -> None:
+        """RequestError if ``world`` (with pending parameter ``changes``) and max_walkers
+        walkers exceed the memory budget (ros/world.py)."""
+        wd.check_node_memory(self.params, what, world, wd.routes_of(getattr(self, "sim", None)),
+                             self.trail_params, changes)
+
+    def _update_route_budget(self, changes: dict | None = None) -> None:
+        """What the memory budget leaves for route fields (core.spawning.Spawner)."""
+        self.spawner.route_budget = wd.route_budget(self.params, self.world,
+                                                    self.trail_params, changes)
+        self.spawner.route_field_bytes = wd.route_field_bytes(self.world)
 
     def _new_engine(self, model: str, t0: float, changes: dict | None = None):
         if model == "active_walker":
@@ -343,7 +424,7 @@ class SimNode(Node):
     def _switch_engine(self, model: str, changes: dict) -> None:
         """Run ``model`` from now on (or the lattice anew); the social force crowd waits
         while the lattice runs."""
-        self.out.deleted(self.engine.snapshot()[0])
+        self.out.delete_all(self._markers_pub(), self._time_ns())
         t = self.engine.time
         self.engine = self._new_engine(model, t, changes)
         if model == "social_force":
@@ -355,40 +436,53 @@ class SimNode(Node):
         """Empty the crowd, clear trails and forget goals; sim time runs on (no clock jump
         back, so TF buffers and sim-time subscribers need nothing special)."""
         n = self.engine.n
-        self.out.deleted(self.engine.snapshot()[0])
+        self.out.delete_all(self._markers_pub(), self._time_ns())
         t = self.engine.time
-        next_id = self.sim.state.next_id
+        next_id, outside = self.sim.state.next_id, self.sim.removed_outside
         self.sim.drain_removed()
         self._new_simulation(t0=t)
         self.sim.state.next_id = next_id   # ids are never reused within a node's life
+        self.sim.removed_outside = outside  # counted over the node's life
         self.engine = self._new_engine(self.engine.kind, t)
         self.fleet.reset(self.sim)
         self.out.stale = True
+        self._publish_trail()
         return n
 
-    def _set_world(self, world: World, skip=frozenset()) -> None:
-        """Replace the walls (and bounds); walkers now inside a wall are removed. The
-        world.* parameters are updated to match, except those in ``skip`` (being set by
-        the caller). If the core refuses the new world, the old one is restored."""
-        old = self.world
+    def _markers_pub(self):
+        return self.pub_markers if self.params("publish_markers") else None
+
+    def _set_world(self, world: World, skip=frozenset(), changes: dict | None = None) -> None:
+        """Replace the walls (and bounds): checked against the memory budget (with the
+        pending parameter ``changes``), built beside the current world (borders, route
+        fields, trail grid, the map and its message; ros/world.py), then committed, so
+        that a refused or failed world changes nothing. Walkers now inside a wall are
+        removed. The world.* parameters are updated to match, except those in ``skip``
+        (being set by the caller)."""
+        self._check_memory("world", world, changes)
+        new = wd.prepare(self.sim, world, self.trail_params,
+                         lambda w: self.map_grid(w, changes))
         try:
-            wd.apply(self.sim, world)
-        except ValueError as e:
-            wd.apply(self.sim, old)
-            raise RequestError(f"world: {e}") from None
+            data = self.out.map_bytes(new.grid, self._time_ns())
+        except MemoryError:
+            raise RequestError("map: out of memory while encoding the new map; the old "
+                               "world is kept") from None
+        # commit: nothing below allocates in proportion to the world
+        self.sim.commit_world(new.plan)
         self.world = world
         gone = wd.evict(self.sim)
         if len(gone):
             self.get_logger().info(f"new walls: removed {len(gone)} walkers now inside "
                                    "a wall or outside the world")
         if self.trail is not None:
-            self.trail = engines.attach_trail(self.sim, self.trail, self.trail_params,
-                                              regrid=True)
+            self.trail.detach(self.sim)
+        self.trail = new.trail.attach(self.sim) if new.trail is not None else None
         synced = [q for q in wd.as_parameters(world) if q.name not in skip]
         if synced:
             self.params.set_quietly(synced)
+        self._update_route_budget(changes)
         self.out.stale = True
-        self._publish_map()
+        self._publish_map(new.grid, data)
 
     def _apply_changes(self, c: dict) -> None:
         """A parameter change {name: value} (ros/parameters.py): all of it is checked
@@ -415,6 +509,9 @@ class SimNode(Node):
         tp = tr or self.trail_params
         if tp.enabled and (tr is not None or world is not None):
             engines.check_trail(tp, world or self.world)
+        if world is not None or {"max_walkers", "map_resolution"} & set(c) \
+                or tr is not None:
+            self._check_memory("parameters", world or self.world, c)
 
         if sf is not None:
             rebuild_borders = sf.wall_cutoff != self.sf_params.wall_cutoff
@@ -423,7 +520,7 @@ class SimNode(Node):
             if rebuild_borders and world is None:
                 world = self.world
         if world is not None:
-            self._set_world(world, skip=set(c))
+            self._set_world(world, skip=set(c), changes=c)
         if tr is not None:
             self.trail_params = tr
             self.trail = engines.attach_trail(self.sim, self.trail, tr)
@@ -444,6 +541,7 @@ class SimNode(Node):
         if PACING_PARAMETERS & set(c):
             self.pacing.anchor()
             self.pacing.retime_pending = True
+        self._update_route_budget(c)
 
     # ---------------------------------------------------------------- services
     def _refuse(self, service: str, item: str, err: Exception) -> str:
@@ -490,10 +588,11 @@ class SimNode(Node):
         return ids, note
 
     def _on_spawn(self, request, response):
-        limit = int(self.params("max_walkers"))
+        counts = sv.RequestCounts(int(self.params("max_walkers")))
 
         def serve(prm) -> str:
-            ids, note = self.spawn(sv.spawn_from_parameter(prm, self.frame_id, limit))
+            spec = counts.take(sv.spawn_from_parameter(prm, self.frame_id, counts.limit))
+            ids, note = self.spawn(spec)
             return sv.format_ids(ids) + note
         return self._each_item("spawn", request, response, serve)
 
@@ -541,6 +640,7 @@ class SimNode(Node):
             response.message = "trail potential cleared"
         else:
             response.message = "no trail field (trail.enabled is false): nothing to clear"
+        self._publish_trail()   # the latched grid is the cleared one at once
         return response
 
     def _on_pause(self, request, response):
@@ -553,15 +653,16 @@ class SimNode(Node):
         return response
 
     def _on_set_map(self, request, response):
+        def header(width, height, resolution, origin):  # before the data is read
+            self._check_memory("map", wd.with_grid(self.world, wd.MapShape(
+                width, height, resolution, origin)))
         try:
-            occ = sv.map_from_grid(request.map, self.frame_id)
-            w = self.world
-            bounds = tuple(occ.bounds()) if occ is not None else w.bounds
-            self._set_world(World(bounds, w.periodic_x, w.walls, w.obstacles, occ))
+            occ = sv.map_from_grid(request.map, self.frame_id, check=header)
+            self._set_world(wd.with_grid(self.world, occ))
             response.success = True
             self.get_logger().info(
                 "set_map: " + (f"{occ.width} x {occ.height} cells at {occ.resolution:g} m, "
-                               f"world {list(bounds)}" if occ else "grid cleared"))
+                               f"world {list(self.world.bounds)}" if occ else "grid cleared"))
         except ValueError as e:   # RequestError, or the core refusing the geometry
             self._refuse("set_map", "", RequestError(str(e)))
             response.success = False
@@ -580,9 +681,10 @@ def main(args=None) -> int:
     ``args`` None: this process's command line, and the process ends here. A stop
     signal ends it with 0 within 2 s, even in the middle of a long step (the
     session's Deadline, ros/context.py)."""
-    # bad start-up parameters (RequestError is a ValueError): one line, exit code 2
-    return context.main("sim_node", SimNode, args, refused=(ValueError,), hard_exit=True,
-                        process=args is None)
+    # bad start-up parameters (RequestError is a ValueError; a value outside its
+    # descriptor's range is rclpy's ParameterException): one line, exit code 2
+    return context.main("sim_node", SimNode, args, refused=(ValueError, ParameterException),
+                        hard_exit=True, process=args is None)
 
 
 if __name__ == "__main__":
