@@ -113,3 +113,46 @@ def test_bad_ros_arguments_are_one_line_and_exit_2(tmp_path):
     assert out.returncode == 2 and "Traceback" not in out.stderr
     err = [ln for ln in out.stderr.splitlines() if ln.startswith("error:")]
     assert len(err) == 1 and "publish_rate" in err[0] and "DOUBLE" in err[0]
+
+
+def test_the_recording_holds_one_map_the_scenarios_world(tmp_path):
+    """The recording starts with the scenario's world, not the node's default 50 m one
+    (500 x 500 cells) sent before it: exactly one map message, 20 m x 10 m at the
+    node's map_resolution 0.1 m (read back with the MCAP reader)."""
+    from nav_msgs.msg import OccupancyGrid
+    from rclpy.serialization import deserialize_message
+
+    from ped_sim_ros.ros import mcap as ros_mcap
+    rec = tmp_path / "one_map.mcap"
+    out, ns = run(tmp_path, "one_map", "duration: 1", "--real-time-factor", "0",
+                  "--record", str(rec))
+    result(out)
+    maps = [deserialize_message(m.data, OccupancyGrid)
+            for m in ros_mcap.iter_messages(rec, topics=[f"{ns}/map"])]
+    assert [(g.info.width, g.info.height) for g in maps] == [(200, 100)]
+    g = maps[0]
+    assert g.info.resolution == pytest.approx(0.1)
+    assert (g.info.origin.position.x, g.info.origin.position.y) == (0.0, 0.0)
+    # the wall at y = 0 is in it (its bottom row occupied), the middle is free
+    assert set(g.data[:200]) == {100} and g.data[200 * 50 + 100] == 0
+
+
+def test_a_map_scenarios_recording_holds_its_nav2_map_once(tmp_path):
+    """config/map_room.yaml: the one map message is its Nav2 grid, cell for cell."""
+    import numpy as np
+    from nav_msgs.msg import OccupancyGrid
+    from rclpy.serialization import deserialize_message
+
+    from ped_sim_ros.core.maps import load_nav2_map
+    from ped_sim_ros.ros import mcap as ros_mcap
+    from ped_sim_ros.scenario import bundled
+    rec = tmp_path / "room.mcap"
+    cmd = [sys.executable, "-m", "ped_sim_ros.cli", "run", bundled("map_room"), "--json",
+           "--duration", "0.5", "--real-time-factor", "0", "--record", str(rec),
+           "--ros-args", "-r", "__ns:=/room", "-p", "clock_topic:=/room/clock"]
+    result(subprocess.run(cmd, capture_output=True, text=True, timeout=240))
+    maps = [deserialize_message(m.data, OccupancyGrid)
+            for m in ros_mcap.iter_messages(rec, topics=["/room/map"])]
+    room = load_nav2_map(os.path.join(os.path.dirname(bundled("map_room")), "maps/room.yaml"))
+    assert [(g.info.width, g.info.height) for g in maps] == [(room.width, room.height)]
+    assert np.array_equal(np.asarray(maps[0].data, np.int8), room.data.ravel())

@@ -114,3 +114,20 @@ def test_marker_lifetime_in_wall_periods():
     assert publishing.marker_lifetime(20.0, 1.0, 0.5) == pytest.approx(0.5)  # behind
     assert publishing.marker_lifetime(20.0, 0.0, math.nan) == pytest.approx(0.25)
     assert publishing.marker_lifetime(0.1, 1e-6) == publishing.MARKER_LIFETIME_MAX_S
+
+
+def test_map_goes_out_only_when_the_grid_changes(node):
+    """An empty set_map over a world without a grid, or the same world.* again, sends no
+    map message (it used to send the same world again, so a recording began with two);
+    a different world sends one."""
+    sent = lambda: node.published["/map"]                        # noqa: E731
+    assert sent() == 1                                           # the node's world
+    empty = SetMap.Request()
+    empty.map.header.frame_id = "map"
+    assert node._on_set_map(empty, SetMap.Response()).success
+    assert node.set_parameters([Parameter("world.bounds", value=[0.0, 0.0, 20.0, 10.0])])[0] \
+        .successful
+    assert sent() == 1
+    assert node.set_parameters([Parameter("world.bounds", value=[0.0, 0.0, 30.0, 10.0])])[0] \
+        .successful
+    assert sent() == 2 and node._map.width == 300

@@ -6,9 +6,11 @@ the simulation node's public interface only (what any other ROS program could do
 1. wait for the services ``pause``, ``set_map``, ``reset``, ``spawn`` and
    ``<sim_node>/set_parameters_atomically`` (giving up after ``wait_timeout`` s);
 2. pause the simulation, send the world's grid with ``set_map`` (a 0 x 0 grid when the
-   scenario has no Nav2 map), then in one atomic parameter change the world's vector
-   part (``world.*``), the model and its parameters (``social_force.*``, ``trail.*``,
-   ``model``, ``lattice.*``), the seed and the scenario's ``ros:`` settings; reset
+   scenario has no Nav2 map; not with ``set_map:=false``, when the simulation node was
+   started with the scenario's world, as ``ped-sim run`` does), then in one atomic
+   parameter change the world's vector part (``world.*``), the model and its
+   parameters (``social_force.*``, ``trail.*``, ``model``, ``lattice.*``), the seed and
+   the scenario's ``ros:`` settings; reset
    (an empty crowd, fresh random numbers from the seed);
 3. spawn the initial crowd (one spawn item per flow: ``source`` + ``count``), unpause;
 4. on every ``/clock`` message, spawn the arrivals of each flow that fell due
@@ -28,7 +30,7 @@ Every refusal the simulation returns is logged with its reason and counted.
 Parameters: ``scenario_file`` (path), ``sim_node`` (name of the simulation node,
 ``ped_sim``), ``seed`` (-1 = the scenario's), ``unpause`` (true), ``reset_first``
 (true), ``wait_timeout`` (30 s, 0 = forever), ``duration`` (0 = the scenario's),
-``clock_topic`` (``/clock``, absolute as the simulation node's).
+``set_map`` (true), ``clock_topic`` (``/clock``, absolute as the simulation node's).
 """
 from __future__ import annotations
 
@@ -135,6 +137,9 @@ class ScenarioNode(Node):
             description="sim seconds the flows run after the initial crowd is placed; 0 = "
             "the scenario's duration (none set: until the node stops)", read_only=True,
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1e9)]))
+        self.declare_parameter("set_map", True, ParameterDescriptor(
+            description="send the world's grid with set_map; false when the simulation "
+            "node was started with the scenario's world (ped-sim run)", read_only=True))
         self.declare_parameter("clock_topic", pacing.CLOCK_TOPIC, ParameterDescriptor(
             description="topic of the simulation's sim time (its clock_topic)",
             read_only=True))
@@ -227,10 +232,13 @@ class ScenarioNode(Node):
         self.get_logger().error(f"scenario {self.scenario.name!r} stopped: {reason}")
 
     def _paused(self, _resp) -> None:
-        self._call(self.cli_map, map_request(self.scenario.world), self._map_set)
+        if self.get_parameter("set_map").value:
+            self._call(self.cli_map, map_request(self.scenario.world), self._map_set)
+        else:
+            self._map_set(None)
 
     def _map_set(self, resp) -> None:
-        if not resp.success:
+        if resp is not None and not resp.success:
             self._fail("the simulation refused the world's map (its log says why)")
             return
         req = SetParametersAtomically.Request()

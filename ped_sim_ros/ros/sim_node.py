@@ -15,7 +15,8 @@ creates all of it, each callback is a few lines calling into:
   ``pedestrians_cloud`` (sensor_msgs/PointCloud2), ``pedestrian_markers``
   (visualization_msgs/MarkerArray), all in ascending walker id; every physics step
   ``/clock`` (rosgraph_msgs/Clock, absolute: the ``clock_topic`` parameter); on every
-  change of the world ``map`` (nav_msgs/OccupancyGrid, transient local); with trails
+  change of the world's grid ``map`` (nav_msgs/OccupancyGrid, transient local; the
+  world it starts with, then each different one once); with trails
   every 1/``trail_rate`` s ``trail_potential`` (OccupancyGrid 0..100, transient local)
   and ``trail_potential_raw`` (sensor_msgs/Image 32FC1); once per wall second
   ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, ros/diagnostics.py).
@@ -182,9 +183,12 @@ class SimNode(Node):
     """The ``ped_sim`` node. ``tap``: optional callable(topic, type_name, qos, data,
     time_ns) called with every message this node publishes (the recorder of
     ``ped-sim run --record``); with a tap, topics are published even without
-    subscribers so that the recording is complete."""
+    subscribers so that the recording is complete. ``grid``: the grid part of the
+    world it starts with (a core.maps.OccupancyMap beside the ``world.*`` parameters;
+    ``ped-sim run`` passes its scenario's map, a separate node takes ``map_file``)."""
 
-    def __init__(self, node_name: str = "ped_sim", *, tap=None, **node_kwargs):
+    def __init__(self, node_name: str = "ped_sim", *, tap=None,
+                 grid: OccupancyMap | None = None, **node_kwargs):
         super().__init__(node_name, **node_kwargs)
         p = self.params = Parameters(self, PARAMETERS, MODEL_PARAMETERS)
         self.frame_id = p("frame_id")
@@ -193,7 +197,7 @@ class SimNode(Node):
 
         self.sf_params = p.collect(SocialForceParams, "social_force")
         self.trail_params = p.collect(TrailParams, "trail")
-        self.world = wd.from_parameters(p)
+        self.world = wd.from_parameters(p, occupancy=grid)
         if p("map_file"):
             self.world.occupancy, self.world.bounds = wd.load_map_file(p("map_file"))
             p.set_quietly(wd.as_parameters(self.world))
@@ -239,6 +243,7 @@ class SimNode(Node):
         self.pacing = pacing.Pacing(lambda: self.engine.time, self.engine.time)
         self._timer = self.create_timer(self._timer_period(), self._on_tick,
                                         clock=pacing.wall_clock())
+        self._map: OccupancyMap | None = None      # the grid last sent on ``map``
         self._publish_map()
         self.get_logger().info(
             f"ped_sim ready: frame {self.frame_id!r}, {p('publish_rate'):g} Hz, real-time "
@@ -381,7 +386,13 @@ class SimNode(Node):
         return wd.map_grid(world or self.world, res)
 
     def _publish_map(self, grid: OccupancyMap | None = None, data: bytes | None = None) -> None:
-        self._map = grid if grid is not None else self.map_grid()
+        """The latched ``map``: the walls' grid (``data``: its message, if built), sent
+        only when it differs from the last one (a world set again unchanged, an empty
+        set_map over no grid, sends nothing: a recording holds each world once)."""
+        grid = grid if grid is not None else self.map_grid()
+        if wd.same_grid(self._map, grid):
+            return
+        self._map = grid
         self.out.map(self.pub_map, self._map, self._time_ns(), data)
 
     def _warm_up(self) -> None:
@@ -462,8 +473,9 @@ class SimNode(Node):
         self._check_memory("world", world, changes)
         new = wd.prepare(self.sim, world, self.trail_params,
                          lambda w: self.map_grid(w, changes))
+        changed = not wd.same_grid(self._map, new.grid)   # the map goes out if it changed
         try:
-            data = self.out.map_bytes(new.grid, self._time_ns())
+            data = self.out.map_bytes(new.grid, self._time_ns()) if changed else None
         except MemoryError:
             raise RequestError("map: out of memory while encoding the new map; the old "
                                "world is kept") from None
@@ -482,7 +494,8 @@ class SimNode(Node):
             self.params.set_quietly(synced)
         self._update_route_budget(changes)
         self.out.stale = True
-        self._publish_map(new.grid, data)
+        if changed:
+            self._publish_map(new.grid, data)
 
     def _apply_changes(self, c: dict) -> None:
         """A parameter change {name: value} (ros/parameters.py): all of it is checked

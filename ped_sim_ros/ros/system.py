@@ -31,7 +31,6 @@ DDS discovery stays on this machine unless ROS_AUTOMATIC_DISCOVERY_RANGE is set.
 from __future__ import annotations
 
 import math
-import os
 import time
 
 from rclpy.exceptions import ParameterException
@@ -40,7 +39,7 @@ from rclpy.parameter import Parameter
 from ..scenario import load_scenario
 from . import context
 from .mcap import McapWriter
-from .scenario_node import ScenarioNode
+from .scenario_node import ScenarioNode, scenario_parameters
 from .sim_node import SimNode
 
 #: Wall seconds the scenario node may take to set up the world and the initial crowd.
@@ -48,24 +47,16 @@ SETUP_TIMEOUT_S = 120.0
 
 
 def _sim_overrides(scenario, seed):
+    """The simulation node's parameters at start: paused, and already the scenario's
+    world, model and settings (what the scenario node sets again, unchanged), so that
+    the first ``map`` it publishes is the scenario's world, not the default 50 m one."""
     ros = dict(scenario.ros or {})
-    out = [Parameter("start_paused", value=True),
-           Parameter("seed", value=int(scenario.seed if seed is None else seed))]
+    # (an empty list is left out: rclpy types an override [] as a byte array and refuses
+    # it for a string array; the node's string arrays start empty anyway)
+    out = [Parameter("start_paused", value=True)] + [
+        q for q in scenario_parameters(scenario, seed) if q.value != []]
     if "frame_id" in ros:
         out.append(Parameter("frame_id", value=str(ros["frame_id"])))
-    return out
-
-
-def _input_files(scenario_path, scenario) -> list[str]:
-    """The files a run reads (never written over by ``record``): the scenario and
-    its Nav2 map YAML (relative to the scenario file, as the loader resolves it)."""
-    out = [os.fspath(p) for p in (scenario_path, getattr(scenario, "path", None)) if p]
-    map_file = getattr(getattr(scenario, "world", None), "map_file", None)
-    if map_file:
-        mp = os.path.expanduser(map_file)
-        if not os.path.isabs(mp) and out:
-            mp = os.path.join(os.path.dirname(os.path.abspath(out[0])), mp)
-        out.append(mp)
     return out
 
 
@@ -174,7 +165,7 @@ def run_system(scenario_path, duration: float | None = None,
     writer = None
     if record:
         writer = McapWriter(record, time_source="sim", overwrite=overwrite, bag_dir=bag_dir,
-                            inputs=_input_files(scenario_path, scenario),
+                            inputs=[p for p in (scenario_path, *scenario.input_files()) if p],
                             metadata={"scenario": scenario.name,
                                       "seed": str(scenario.seed if seed is None else seed)})
     try:
@@ -192,12 +183,17 @@ def _run(ros, scenario, duration, real_time_factor, writer, seed, on_progress,
     sim_node = scen_node = None
     try:
         ns = {"namespace": namespace} if namespace else {}
-        scen_overrides = [Parameter("seed", value=int(-1 if seed is None else seed))]
+        # the simulation node starts with the scenario's world (its grid included): the
+        # scenario node's set_map would only repeat it
+        scen_overrides = [Parameter("seed", value=int(-1 if seed is None else seed)),
+                          Parameter("set_map", value=False)]
         if duration is not None:
             scen_overrides.append(Parameter("duration", value=float(duration)))
         try:
+            grid = scenario.world.map if scenario.world is not None else None
             sim_node = SimNode(context=ros.context, tap=writer.tap if writer else None,
-                               parameter_overrides=_sim_overrides(scenario, seed), **ns)
+                               grid=grid, parameter_overrides=_sim_overrides(scenario, seed),
+                               **ns)
             scen_overrides.append(Parameter("clock_topic",
                                             value=sim_node.params("clock_topic")))
             scen_node = ScenarioNode(context=ros.context, scenario=scenario,

@@ -215,6 +215,15 @@ def evict(sim) -> np.ndarray:
     return sim.remove_walkers(st.id[bad]) if bad.any() else np.zeros(0, np.int64)
 
 
+def same_grid(a: OccupancyMap | None, b: OccupancyMap | None) -> bool:
+    """Are two grids the same map message (shape, resolution, origin and cells)?"""
+    if a is None or b is None:
+        return a is b
+    return a is b or (a.data.shape == b.data.shape and a.resolution == b.resolution
+                      and tuple(a.origin) == tuple(b.origin)
+                      and np.array_equal(a.data, b.data))
+
+
 def map_grid(world: World, resolution: float) -> OccupancyMap:
     """The walls as an occupancy grid: the given grid itself when it is all there is,
     else the vector walls rasterised at ``resolution`` (the grid's, if there is one)

@@ -131,6 +131,12 @@ class Scenario:
     def summary(self) -> str:
         return summary(self)
 
+    def input_files(self) -> list[str]:
+        """The files a run of this scenario reads, which no output may write over: the
+        scenario file and its Nav2 map YAML (as the loader resolved it)."""
+        grid = self.world.map if self.world is not None else None
+        return [p for p in (self.path, grid.source if grid is not None else None) if p]
+
 
 # --------------------------------------------------------------------------- summary
 def _fmt_area(a: Area) -> str:
