@@ -87,8 +87,8 @@ def test_run_refuses_outputs_it_would_not_write_or_would_destroy(tmp_path):
     exists = tmp_path / "old.png"
     exists.write_bytes(b"keep me")
     cases = [
-        (["--record", str(scen), "--overwrite"], "scenario file"),
-        (["--picture", str(scen), "--overwrite"], "scenario file"),
+        (["--record", str(scen), "--overwrite"], "that is an input"),
+        (["--picture", str(scen), "--overwrite"], "that is an input"),
         (["--picture", str(exists)], "exists; give --overwrite"),
         (["--picture", str(tmp_path / "no" / "such" / "x.png")], "does not exist"),
         (["--record", str(tmp_path)], "is a directory"),
@@ -122,3 +122,70 @@ def test_headless_says_it_does_not_simulate_robots(tmp_path):
     proc = _run_cli(str(scen), "--headless", "--duration", "1")
     assert proc.returncode == 0, proc.stderr
     assert "robots: 1 robot(s)" in proc.stderr and "not simulated by --headless" in proc.stderr
+
+
+def _refused(capsys, *argv) -> str:
+    """``ped-sim argv`` in this process: exit 2 and the one line it printed."""
+    assert main(list(argv)) == 2, argv
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "Traceback" not in err[0], err
+    return err[0]
+
+
+def test_every_command_refuses_outputs_it_would_destroy_or_cannot_write(tmp_path, capsys):
+    """experiment --out, sweep-d --plot, bench --plot: an existing output only with
+    --overwrite, never an input, a directory for a file / a file for a directory, a
+    missing or unwritable directory: one line, exit 2, before any work, nothing
+    changed."""
+    old = tmp_path / "old.png"
+    old.write_bytes(b"keep me")
+    full = tmp_path / "results"
+    full.mkdir()
+    (full / "lanes.png").write_bytes(b"keep me too")
+    (tmp_path / "results.md").write_text("# the page\n")
+    scen = tmp_path / "lattice.yaml"
+    scen.write_text((Path(ROOT) / "config" / "nondirected.yaml").read_text())
+    bench_json = tmp_path / "bench.json"
+    bench_json.write_text("{}")
+    locked = tmp_path / "locked"
+    locked.mkdir(mode=0o500)
+    cases = [
+        (["experiment", "lanes", "--out", str(old)], "is a file; expected a directory"),
+        (["experiment", "lanes", "--out", str(full)], "exists and holds files"),
+        (["experiment", "lanes", "--out", str(old / "x")], "is a file; expected a dir"),
+        (["sweep-d", "--scenario", str(scen), "--plot", str(old)], "exists; give --overwrite"),
+        (["sweep-d", "--scenario", str(scen), "--plot", str(tmp_path)], "is a directory"),
+        (["sweep-d", "--scenario", str(scen), "--plot", str(tmp_path / "no" / "x.png")],
+         "does not exist"),
+        (["sweep-d", "--scenario", str(scen), "--plot", str(scen), "--overwrite"],
+         "that is an input"),
+        (["bench", "--from", str(bench_json), "--plot", str(old)], "exists; give --overwrite"),
+        (["bench", "--from", str(bench_json), "--plot", str(bench_json), "--overwrite"],
+         "that is an input"),
+    ]
+    if os.geteuid() != 0:              # root writes anywhere: no unwritable directory
+        cases += [(["experiment", "lanes", "--out", str(locked / "new")], "is not writable"),
+                  (["sweep-d", "--scenario", str(scen), "--plot", str(locked / "x.png")],
+                   "is not writable")]
+    for argv, why in cases:
+        line = _refused(capsys, *argv)
+        assert why in line and argv[argv.index("--out" if "--out" in argv else "--plot") + 1] \
+            in line, (argv, line)
+    assert old.read_bytes() == b"keep me" and (full / "lanes.png").read_bytes() == \
+        b"keep me too" and bench_json.read_text() == "{}"
+    assert scen.read_text() == (Path(ROOT) / "config" / "nondirected.yaml").read_text()
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
+        ["old.png", "results", "results.md", "lattice.yaml", "bench.json", "locked"])
+
+
+def test_experiment_all_refuses_an_existing_page(tmp_path):
+    """``experiment all --out DIR`` writes DIR.md too: an existing page is refused
+    without --overwrite, before any run (DIR itself is new and empty)."""
+    (tmp_path / "results").mkdir()
+    (tmp_path / "results.md").write_text("# the page\n")
+    out = subprocess.run([sys.executable, "-m", "ped_sim_ros.cli", "experiment", "all",
+                          "--out", str(tmp_path / "results")], capture_output=True,
+                         text=True, timeout=120, cwd=ROOT)
+    assert out.returncode == 2 and "Traceback" not in out.stderr
+    assert "results.md: exists; give --overwrite" in out.stderr, out.stderr
+    assert (tmp_path / "results.md").read_text() == "# the page\n"

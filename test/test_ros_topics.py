@@ -412,7 +412,9 @@ def test_kernels_warmed_up_before_pacing(tmp_path):
 def test_services_answer_while_the_largest_spawn_is_placed(tmp_path):
     """The largest request (MAX_SPAWN_PER_REQUEST walkers, in an open 1 km x 1 km
     world) is placed in one callback: another client's request waits for it, and is
-    answered within the second a service may take."""
+    answered within the second a service may take. The other client has found the
+    service before (its first call includes DDS discovery, 1.5 s under load, which is
+    not the node's answer time)."""
     log = tmp_path / "sim_node.log"
     proc = start_node(log, "world.bounds:=[0.0, 0.0, 1000.0, 1000.0]", "map_resolution:=1.0",
                       "start_paused:=true", "clock_topic:=/big/clock", ns="/big",
@@ -420,6 +422,8 @@ def test_services_answer_while_the_largest_spawn_is_placed(tmp_path):
     a, b = Client(), Client()
     try:
         b.call(Trigger, "/big/reset", Trigger.Request(), timeout=120.0)
+        cheap = GetParameters.Request(names=["max_walkers"])
+        b.call(GetParameters, "/big/ped_sim/get_parameters", cheap)   # discovered
         req = SetParameters.Request()
         req.parameters = [pmsg(json.dumps({"source": {"rect": [0, 0, 1000, 1000]},
                                            "count": limits.MAX_SPAWN_PER_REQUEST,
@@ -433,10 +437,10 @@ def test_services_answer_while_the_largest_spawn_is_placed(tmp_path):
         waits = []
         while not done and time.monotonic() - sent < 30.0:
             t = time.monotonic()
-            b.call(GetParameters, "/big/ped_sim/get_parameters",
-                   GetParameters.Request(names=["max_walkers"]))
+            b.call(GetParameters, "/big/ped_sim/get_parameters", cheap)
             waits.append(time.monotonic() - t)
         assert done, "no reply to the spawn in 30 s"
+        assert waits, "no request was sent while the spawn was being placed"
         res = fut.result().results[0]
         assert res.successful and len(sv.ids_from_reason(res.reason)) == \
             limits.MAX_SPAWN_PER_REQUEST, res.reason[:300]

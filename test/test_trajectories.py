@@ -316,7 +316,7 @@ def test_output_errors_are_one_line(tmp_path):
             before_csv = target.read_bytes()
         with pytest.raises(ExportError) as e:
             writer(t, target)
-        assert "exists (pass overwrite=True" in str(e.value) and "\n" not in str(e.value)
+        assert "exists; give --overwrite (overwrite=True)" in str(e.value) and "\n" not in str(e.value)
         assert isinstance(e.value, OSError)
     assert out.read_bytes() == before and (tmp_path / "a.csv").read_bytes() == before_csv
     write_jupedsim_sqlite(t, out, overwrite=True)

@@ -5,6 +5,7 @@ import json
 import sys
 
 from ped_sim_ros.bench.report import SECTIONS, collect, print_json, print_tables
+from ped_sim_ros.cli.outputs import file_problem
 
 
 def add_arguments(p) -> None:
@@ -19,9 +20,16 @@ def add_arguments(p) -> None:
     p.add_argument("--from", dest="from_json", default=None, metavar="JSON",
                    help="report (and --plot) the output of an earlier --json run "
                         "instead of measuring")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace an existing --plot file (never the --from file)")
 
 
 def main(args) -> int:
+    err = file_problem("--plot", args.plot, args.overwrite, [args.from_json]) \
+        if args.plot else None
+    if err:           # before measuring (minutes), not after
+        print(f"ped-sim bench: {err}", file=sys.stderr)
+        return 2
     if args.from_json:
         try:
             with open(args.from_json) as f:

@@ -3,13 +3,18 @@
 every figure into DIR, DIR/results.json and the page DIR.md (``--out docs/results`` ->
 docs/results.md); one experiment with ``--update-page`` replaces its section in them
 (the other sections kept as DIR/results.json holds them). The fundamental diagram, the
-bottleneck and the parameter study measure with PedPy (the extra ``analysis``)."""
+bottleneck and the parameter study measure with PedPy (the extra ``analysis``).
+
+Outputs (cli/outputs.py, checked before anything runs): DIR is made if it does not
+exist; one that holds files, and an existing DIR.md, are written over only with
+``--overwrite`` (``--update-page`` is the request to replace its experiment's files)."""
 from __future__ import annotations
 
 import json
 import os
 import sys
 
+from ped_sim_ros.cli.outputs import dir_problem, file_problem
 from ped_sim_ros.cli.scheduler_arg import add_scheduler_argument, open_executor
 from ped_sim_ros.studies.page import section_md, write_page
 from ped_sim_ros.studies.registry import EXPERIMENTS, NEEDS_PEDPY, ORDER, run_experiment
@@ -25,7 +30,11 @@ def add_arguments(p) -> None:
     p.add_argument("--out", default="out/experiments")
     p.add_argument("--update-page", action="store_true",
                    help="one experiment: replace its section in DIR/results.json and "
-                        "rewrite the page DIR.md from it (all: always written)")
+                        "rewrite the page DIR.md from it (all: always written); it "
+                        "replaces that experiment's figures in DIR")
+    p.add_argument("--overwrite", action="store_true",
+                   help="write into a DIR that holds files and replace an existing "
+                        "DIR.md (default: refused)")
     add_scheduler_argument(p)
 
 
@@ -51,6 +60,10 @@ def main(args) -> int:
         print(f"{prog}: --update-page: {os.path.join(out, 'results.json')} does not exist "
               f"(ped-sim experiment all --out {out} writes it)", file=sys.stderr)
         return 2
+    err = _check_outputs(out, name == "all", args.overwrite or update)
+    if err:
+        print(f"{prog}: {err}", file=sys.stderr)
+        return 2
     executor = open_executor(args.scheduler, "ped-sim experiment")
     if executor is None:
         return 2
@@ -75,3 +88,13 @@ def main(args) -> int:
     if args.json:
         print(json.dumps(jsonable(results if name == "all" else results[name]), indent=1))
     return 0
+
+
+def _check_outputs(out: str, page: bool, overwrite: bool) -> str | None:
+    """The figure directory ``out`` and, with ``page``, the page ``out``.md beside it
+    (cli/outputs.py), before anything runs."""
+    err = dir_problem("--out", out, overwrite)
+    md = os.path.normpath(out) + ".md"
+    if err or not page or not os.path.isdir(os.path.dirname(os.path.abspath(md))):
+        return err                  # (a new parent is made with DIR, and holds no page)
+    return file_problem("--out", md, overwrite)

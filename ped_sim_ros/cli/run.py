@@ -22,12 +22,12 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import sys
 import time
 
 import numpy as np
 
+from ped_sim_ros.cli.outputs import file_problem, first_problem
 from ped_sim_ros.cli.scenario_arg import load_scenario_arg
 from ped_sim_ros.cli.trajectories_arg import add_trajectory_arguments
 from ped_sim_ros.core.sim import ScenarioRun
@@ -110,32 +110,19 @@ def picture_of_run(path, scenario, sim, title=None):
 
 
 def _check_outputs(args, scenario) -> str | None:
-    """``--record`` and ``--picture`` before the run: refused where nothing would be
-    written (``--record`` needs the ROS nodes: headless and lattice runs publish no
-    messages), where a file exists and ``--overwrite`` is not given, where the output
-    is the scenario itself, or where its directory is missing. None when all is well."""
+    """``--record`` and ``--picture`` before the run (cli/outputs.py): refused where
+    nothing would be written (``--record`` needs the ROS nodes: headless and lattice
+    runs publish no messages), over an input or an existing file without
+    ``--overwrite``, or where they cannot be written. None when all is well."""
     if args.record and (args.headless or scenario.model == "active_walker"):
         why = "--headless runs the core without ROS" if args.headless else \
             f"{scenario.name} is a lattice model (model: active_walker)"
         return (f"--record: nothing would be recorded: {why}, and a recording holds the "
                 "ROS nodes' messages; run without --headless to record")
-    inputs = {os.path.realpath(scenario.path)} if scenario.path else set()
-    for flag, path in (("--record", args.record), ("--picture", args.picture)):
-        if not path:
-            continue
-        real = os.path.realpath(path)
-        if real in inputs:
-            return f"{flag} {path}: that is the scenario file; refusing to write over it"
-        if os.path.isdir(real):
-            return f"{flag} {path}: is a directory; expected a file name"
-        if os.path.exists(real) and not args.overwrite:
-            return f"{flag} {path}: exists; give --overwrite to replace it"
-        parent = os.path.dirname(real) or "."
-        if not os.path.isdir(parent):
-            return f"{flag} {path}: directory {os.path.dirname(path) or '.'} does not exist"
-        if not os.access(parent, os.W_OK):
-            return f"{flag} {path}: directory {os.path.dirname(path) or '.'} is not writable"
-    return None
+    inputs = scenario.input_files()
+    return first_problem(*(file_problem(flag, path, args.overwrite, inputs)
+                           for flag, path in (("--record", args.record),
+                                              ("--picture", args.picture)) if path))
 
 
 def main(args) -> int:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import sys
 
+from ped_sim_ros.cli.outputs import file_problem
 from ped_sim_ros.cli.scheduler_arg import add_scheduler_argument, open_executor
 from ped_sim_ros.studies.nondirected import (format_sweep, lattice_params_from_scenario,
                                              plot_sweep, sweep_D)
@@ -13,7 +14,10 @@ from ped_sim_ros.studies.nondirected import (format_sweep, lattice_params_from_s
 def add_arguments(p) -> None:
     p.add_argument("--scenario", default=None, help="lattice scenario (default nondirected)")
     p.add_argument("--seeds", type=int, default=3)
-    p.add_argument("--plot", default="out/sweep_d.png")
+    p.add_argument("--plot", default="out/sweep_d.png",
+                   help="write the figure here (default out/sweep_d.png)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace an existing --plot file (never the scenario)")
     p.add_argument("--d-values", type=float, nargs="+", default=None,
                    help="diffusion constants to sweep (default: around the theory's D_crit)")
     p.add_argument("--json", action="store_true")
@@ -25,6 +29,11 @@ def main(args) -> int:
         params = lattice_params_from_scenario(args.scenario)
     except (ValueError, FileNotFoundError) as exc:
         print(f"ped-sim sweep-d: {exc}", file=sys.stderr)
+        return 2
+    err = file_problem("--plot", args.plot, args.overwrite, [args.scenario]) \
+        if args.plot else None
+    if err:
+        print(f"ped-sim sweep-d: {err}", file=sys.stderr)
         return 2
     executor = open_executor(args.scheduler, "ped-sim sweep-d")
     if executor is None:

@@ -74,7 +74,7 @@ def check_output(path, overwrite: bool = False) -> Path:
     if not parent.is_dir():
         raise ExportError(f"{path}: directory {parent} does not exist")
     if p.exists() and not overwrite:
-        raise ExportError(f"{path}: exists (pass overwrite=True, --overwrite, to replace it)")
+        raise ExportError(f"{path}: exists; give --overwrite (overwrite=True) to replace it")
     if not os.access(parent, os.W_OK | os.X_OK):
         raise ExportError(f"{path}: directory {parent} is not writable")
     return p
@@ -84,8 +84,8 @@ def _publish(tmp: str, target: Path, overwrite: bool) -> None:
     """Move the finished ``tmp`` onto ``target`` (re-checking that it did not appear)."""
     if not overwrite and target.exists():
         os.unlink(tmp)
-        raise ExportError(f"{target}: exists (pass overwrite=True, --overwrite, to "
-                          "replace it)")
+        raise ExportError(f"{target}: exists; give --overwrite (overwrite=True) to "
+                          "replace it")
     os.replace(tmp, target)
 
 
