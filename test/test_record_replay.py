@@ -700,3 +700,36 @@ def test_run_system_never_records_over_its_scenario(tmp_path):
     with pytest.raises(McapWriteError, match="the file exists"):
         run_system(str(scenario), duration=0.5, record=str(other))
     assert other.read_bytes() == b"an older run"
+
+
+def run_player(*params: str, timeout=60) -> subprocess.CompletedProcess:
+    """``player_node --ros-args -p ...`` as a user starts it."""
+    cmd = [sys.executable, "-m", "ped_sim_ros.ros.player", "--ros-args"]
+    for p in params:
+        cmd += ["-p", p]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+
+
+def test_player_node_says_why_it_played_nothing(tmp_path):
+    """The standalone player_node exits as ``ped-sim replay`` does: 1 after playing
+    nothing (no message in the file; none it can publish), 2 for a start past the end,
+    each with one line saying why, no traceback (it exited 0 after playing nothing)."""
+    empty = str(tmp_path / "empty.mcap")
+    with ros_mcap.McapWriter(empty) as w:
+        w.add_topic("/tap/pedestrians", "geometry_msgs/msg/PoseArray", DEEP)
+    alien = str(tmp_path / "alien.mcap")
+    with ros_mcap.McapWriter(alien) as w:
+        w.add_topic("/probe", "alien_msgs/msg/Probe", DEEP, definition="int32 x\n")
+        w.write("/probe", b"\x00\x01\x00\x00\x05\x00\x00\x00", 0)
+    short = str(tmp_path / "tap.mcap")
+    tap_file(short)                                         # 0 .. 0.95 s
+    for params, rc, why in (
+            ([f"file:={empty}"], 1, "holds no readable message"),
+            ([f"file:={alien}", "delay:=0.0"], 1,
+             "replayed 0 messages: none of the recorded topics can be published"),
+            ([f"file:={short}", "start:=5.0"], 2, "past the end"),
+            (["file:=" + str(tmp_path / "missing.mcap")], 1, "missing.mcap")):
+        proc = run_player(*params)
+        lines = [x for x in proc.stderr.splitlines() if x.startswith("player_node:")]
+        assert proc.returncode == rc and "Traceback" not in proc.stderr, (params, proc.stderr)
+        assert len(lines) == 1 and why in lines[0], (params, proc.stderr)

@@ -193,32 +193,38 @@ def exit_now(rc: int):
 
 
 def main(prog: str, make_node, args=None, *, refused=(), refused_rc: int = 2,
-         to=sys.stdout, run=None, loopback: bool = False, hard_exit: bool = False,
-         process: bool = False) -> int:
+         refused_codes: dict | None = None, to=sys.stdout, run=None,
+         loopback: bool = False, hard_exit: bool = False, process: bool = False) -> int:
     """A node's console script: init, build, spin, clean shutdown; the exit code.
 
     ``make_node()`` builds the node; if it raises one of ``refused`` (bad parameters,
     a file that cannot be read) the error is one line ``prog: error`` on ``to`` and the
-    exit code ``refused_rc``. ``run(node, session)`` runs it and returns the exit code
-    (default: spin until stopped, 0); the node is destroyed after it, whatever happens.
+    exit code ``refused_rc``, or that of the first class in ``refused_codes``
+    ({exception class: exit code}) the error is an instance of. ``run(node, session)``
+    runs it and returns the exit code (default: spin until stopped, 0); the node is
+    destroyed after it, whatever happens.
     A stop signal ends it with 0. ``hard_exit``: arm the session's Deadline (callbacks
     in compiled code). ``process``: this is the process's main (a console script):
     end it with :func:`exit_now` instead of returning.
     """
-    rc = _main(prog, make_node, args, refused, refused_rc, to, run, loopback, hard_exit)
+    codes = dict(refused_codes or {})
+    rc = _main(prog, make_node, args, refused, refused_rc, codes, to, run, loopback,
+               hard_exit)
     if process:
         exit_now(rc)
     return rc
 
 
-def _main(prog, make_node, args, refused, refused_rc, to, run, loopback, hard_exit) -> int:
+def _main(prog, make_node, args, refused, refused_rc, codes, to, run, loopback,
+          hard_exit) -> int:
     try:
         with Session(args, loopback=loopback, hard_exit=prog if hard_exit else None) as ros:
             try:
                 node = make_node()
             except refused as e:
                 print(f"{prog}: {e}", file=to)
-                return refused_rc
+                return next((rc for cls, rc in codes.items() if isinstance(e, cls)),
+                            refused_rc)
             except ParameterException as e:   # -p / --params-file: wrong type or range
                 print(f"{prog}: {one_line(e)}", file=to)
                 return refused_rc

@@ -309,13 +309,23 @@ class PlayerNode(Node):
             self.done.set()
 
 
-def _play(node: PlayerNode, ros: context.Session) -> int:
-    """Play until the end of the file (or a stop signal); exit code 0."""
+def _play(node: PlayerNode, ros: context.Session, prog: str = "player_node") -> int:
+    """Play until the end of the file (or a stop signal), then say what was played:
+    exit code 0, or 1 with one line saying why when no message was (``player_node``
+    and ``ped-sim replay`` alike)."""
     node.start()
     try:
         ros.spin(node, until=lambda: 0 if node.done.is_set() else None, poll_s=0.05)
     finally:
         node.stop()
+    print(f"replayed {node.published} messages", file=sys.stderr)
+    if not node.info["complete"]:
+        print(f"{prog}: skipped what {node.file} lost: {status_text(node.info)}",
+              file=sys.stderr)
+    if node.published == 0:
+        print(f"{prog}: replayed 0 messages: {_why_nothing(node, ros.stop)}",
+              file=sys.stderr)
+        return 1
     return 0
 
 
@@ -363,16 +373,7 @@ def cmd_replay(args: Any) -> int:
     def run(node: PlayerNode, ros: context.Session) -> int:
         print(f"replaying {args.file}: {len(node.publishers_)} topics, rate {node.rate}"
               + (", looped" if node.loop else ""), file=sys.stderr)
-        _play(node, ros)
-        print(f"replayed {node.published} messages", file=sys.stderr)
-        if not node.info["complete"]:
-            print(f"ped-sim replay: skipped what {args.file} lost: {status_text(node.info)}",
-                  file=sys.stderr)
-        if node.published == 0:
-            print(f"ped-sim replay: replayed 0 messages: {_why_nothing(node, ros.stop)}",
-                  file=sys.stderr)
-            return 1
-        return 0
+        return _play(node, ros, "ped-sim replay")
     # What is refused now is an argument (the file was checked above): exit 2.
     return context.main("ped-sim replay", make_node, refused=(McapError, ValueError),
                         refused_rc=2, to=sys.stderr, run=run, loopback=True)
@@ -391,10 +392,13 @@ def _why_nothing(node: PlayerNode, stop: threading.Event) -> str:
 
 def main(args: list[str] | None = None) -> int:
     """Console script ``player_node`` (parameters as ROS parameters). ``args`` None:
-    this process's command line, and the process ends here."""
+    this process's command line, and the process ends here. Exit codes as ``ped-sim
+    replay``'s: 0 after playing, 2 for a parameter that cannot be played (``start``
+    past the end, a bad rate), 1 when the recording cannot be read, holds nothing to
+    play or no message was replayed; each with one line saying why."""
     return context.main("player_node", PlayerNode, args, refused=(McapError, ValueError),
-                        refused_rc=1, to=sys.stderr, run=_play, loopback=True,
-                        process=args is None)
+                        refused_rc=2, refused_codes={McapError: 1}, to=sys.stderr,
+                        run=_play, loopback=True, process=args is None)
 
 
 if __name__ == "__main__":
