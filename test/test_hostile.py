@@ -231,6 +231,70 @@ def test_map_refused_from_the_header_before_decoding(tmp_path, monkeypatch):
     assert limits.image_size(tmp_path / "m.pgm") == (16000, 16000)
 
 
+MAP_KEYS = "resolution: 0.05\norigin: [0, 0, 0]\nnegate: 0\noccupied_thresh: 0.65\n" \
+    "free_thresh: 0.196\n"
+
+
+def _huge_map(d: Path) -> Path:
+    """A Nav2 map whose PGM is 16,000 x 16,000 (256 MB of zeros, sparse on disk)."""
+    header = b"P5\n16000 16000\n255\n"
+    with open(d / "huge.pgm", "wb") as f:
+        f.write(header)
+        f.truncate(len(header) + 16000 * 16000)
+    (d / "huge.yaml").write_text("image: huge.pgm\n" + MAP_KEYS)
+    return d / "huge.yaml"
+
+
+def test_nav2_map_reader_is_bounded_itself(tmp_path, monkeypatch):
+    """core.maps.load_nav2_map (what the node's map_file and every map user call, not
+    only the scenario loader) reads its YAML with the budgets and sizes its image from
+    the header before decoding: an alias bomb, a huge image and an oversized YAML are
+    refused naming the file and the bound."""
+    from ped_sim_ros.core import maps
+    (tmp_path / "bomb.yaml").write_text("image: m.pgm\n" + MAP_KEYS + _laughs(12))
+    with pytest.raises(maps.MapError, match=r"bomb\.yaml: line \d+: expected at most "
+                                            r"10000 nodes expanded through aliases"):
+        maps.load_nav2_map(tmp_path / "bomb.yaml")
+
+    def never(*a, **k):
+        raise AssertionError("the image was decoded")
+    monkeypatch.setattr(maps, "read_map_image", never)
+    with pytest.raises(maps.MapError, match=r"huge\.yaml: image: expected a map image of at "
+                                            r"most 100000000 cells, got 16000 x 16000"):
+        maps.load_nav2_map(_huge_map(tmp_path))
+    (tmp_path / "big.yaml").write_text("image: m.pgm\n" + MAP_KEYS + "#" * limits.MAX_FILE_BYTES)
+    with pytest.raises(maps.MapError, match="expected a map YAML of at most 1048576 bytes"):
+        maps.load_nav2_map(tmp_path / "big.yaml")
+
+
+@pytest.mark.ros
+def test_sim_node_map_file_is_bounded(tmp_path):
+    """``sim_node -p map_file:=...`` with a 16,000 x 16,000 image: one line naming
+    map_file and the bound, exit 2, without decoding 256 MB."""
+    pytest.importorskip("rclpy")
+    _cap = _cap_memory if os.name == "posix" else None
+    proc = subprocess.run([sys.executable, "-m", "ped_sim_ros.ros.sim_node", "--ros-args",
+                           "-p", f"map_file:={_huge_map(tmp_path)}", "-r", "__ns:=/huge"],
+                          capture_output=True, text=True, timeout=120, preexec_fn=_cap)
+    lines = [x for x in proc.stderr.splitlines() + proc.stdout.splitlines()
+             if x.startswith("sim_node:")]
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr[-2000:]
+    assert len(lines) == 1 and "map_file" in lines[0] and "100000000 cells" in lines[0], lines
+
+
+def test_lattice_study_reads_scenarios_through_the_bounded_reader(tmp_path):
+    """The lattice study's own reader (sweep-d --scenario, run_lattice_scenario with a
+    path) is the scenario loader: an alias bomb is refused while composing, with the
+    file and the line (it was read by yaml.safe_load and then run)."""
+    from ped_sim_ros.studies.nondirected import lattice_params_from_scenario
+    bomb = tmp_path / "bomb.yaml"
+    bomb.write_text("model: active_walker\nlattice: {D: 1.0}\n" + _laughs(12))
+    with pytest.raises(ValueError, match=r"bomb\.yaml: line \d+: expected at most 10000 "
+                                         r"nodes expanded through aliases"):
+        lattice_params_from_scenario(str(bomb))
+    assert lattice_params_from_scenario("nondirected").D > 0     # the bundled one still
+
+
 # --------------------------------------------------------------------------- limits
 def _one_flow(**kw) -> dict:
     f = {"name": "a", "source": {"rect": [1, 1, 3, 9]}, "goals": [{"rect": [17, 1, 19, 9]}],

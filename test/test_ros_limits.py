@@ -131,3 +131,14 @@ def test_map_goes_out_only_when_the_grid_changes(node):
     assert node.set_parameters([Parameter("world.bounds", value=[0.0, 0.0, 30.0, 10.0])])[0] \
         .successful
     assert sent() == 2 and node._map.width == 300
+
+
+def test_spawn_item_yaml_has_the_scenario_files_budgets(node):
+    """A spawn item's YAML text is read with the scenario files' budgets: an alias bomb
+    (10 references per level, 12 levels) is refused while composing, in the reply."""
+    bomb = 'l0: &l0 "lol"\n' + "".join(
+        f"l{i}: &l{i} [" + ", ".join([f"*l{i - 1}"] * 10) + "]\n" for i in range(1, 13))
+    req = SetParameters.Request()
+    req.parameters = [Parameter("a", value=bomb).to_parameter_msg()]
+    res = node._on_spawn(req, SetParameters.Response()).results[0]
+    assert not res.successful and "expanded through aliases" in res.reason, res.reason

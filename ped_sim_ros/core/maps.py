@@ -394,15 +394,28 @@ def load_nav2_map(yaml_path) -> OccupancyMap:
       pixels exactly on a threshold or partially transparent.
 
     We add one restriction: origin yaw must be 0. Errors raise MapError naming the file.
+    Bounds (docs/limits.md): the YAML is at most ``MAX_FILE_BYTES`` and read with the
+    budgets of ``scenario.safe_yaml`` (nesting, nodes, alias expansion); the image has
+    at most ``MAX_MAP_CELLS`` cells, read from its header before it is decoded.
     Images: PGM (P5 binary and P2 ASCII, 8/16-bit) with our own reader; PNG and other
     formats through Pillow (matplotlib's image dependency).
     """
+    # the bounds of every input (scenario/limits.py, scenario/safe_yaml.py); imported
+    # here because the scenario package reads maps through this module
+    from ped_sim_ros.scenario import limits, safe_yaml
     yaml_path = Path(yaml_path)
     if not yaml_path.is_file():
         raise MapError(yaml_path, "", "expected an existing Nav2 map YAML file",
                        "no such file")
+    size = yaml_path.stat().st_size
+    if size > limits.MAX_FILE_BYTES:
+        raise MapError(yaml_path, "", f"expected a map YAML of at most "
+                       f"{limits.MAX_FILE_BYTES} bytes", f"{size} bytes")
     try:
-        doc = yaml.load(yaml_path.read_text(), Loader=Yaml12Loader)  # noqa: S506
+        doc = safe_yaml.load(yaml_path.read_text(), base=Yaml12Loader)
+    except safe_yaml.YamlLimitError as e:
+        expected, _, got = e.message.partition(", got ")
+        raise MapError(yaml_path, f"line {e.line}", expected, got or "more") from None
     except yaml.YAMLError as e:
         mark = getattr(e, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark is not None else ""
@@ -461,6 +474,14 @@ def load_nav2_map(yaml_path) -> OccupancyMap:
     if not img_path.is_file():
         raise MapError(yaml_path, "image", "expected an existing image file",
                        f"{show(image)} (no such file {img_path})")
+    try:   # the cells from the header, before anything is decoded
+        w, h = limits.image_size(img_path)
+    except Exception:  # noqa: BLE001 - not an image we can size: the decoder says why
+        w = h = 0
+    if w * h > limits.MAX_MAP_CELLS:
+        raise MapError(yaml_path, "image", f"expected a map image of at most "
+                       f"{limits.fmt(limits.MAX_MAP_CELLS)} cells", f"{w} x {h} = "
+                       f"{w * h:.3g} cells in {img_path.name} (from its header)")
     try:
         gray, alpha = read_map_image(img_path)
     except Exception as e:  # any decoder failure is a malformed map

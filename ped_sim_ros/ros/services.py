@@ -44,7 +44,7 @@ from ..core.geometry import Area
 from ..core.maps import OccupancyMap
 from ..core.spawning import SpawnSpec
 from ..core.spec import SpecError
-from ..scenario import limits
+from ..scenario import limits, safe_yaml
 
 #: rcl_interfaces/msg/ParameterType constants (ParameterType.msg, Jazzy).
 P_NOT_SET, P_BOOL, P_INTEGER, P_DOUBLE, P_STRING = 0, 1, 2, 3, 4
@@ -237,8 +237,8 @@ def _parse_text(text: str):
         return json.loads(text)
     except ValueError:
         pass
-    try:  # flow-style YAML, for hand-written requests: {start: [1, 2], goal: [5, 2]}
-        return yaml.safe_load(text)
+    try:  # flow-style YAML, for hand-written requests: {start: [1, 2], goal: [5, 2]},
+        return safe_yaml.load(text)       # with the scenario files' budgets (aliases...)
     except yaml.YAMLError as e:
         raise RequestError(f"expected a JSON or YAML mapping, got unparsable text {text[:80]!r}"
                            f" ({str(e).splitlines()[0]})") from None

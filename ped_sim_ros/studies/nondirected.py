@@ -17,14 +17,12 @@ from __future__ import annotations
 import math
 import os
 import time
-from pathlib import Path
 
 import numpy as np
-import yaml
 
 from ped_sim_ros.core.lattice import (LatticeModel, LatticeParams, d_crit_theory,
                                       trail_statistics)
-from ped_sim_ros.scenario import Scenario, bundled
+from ped_sim_ros.scenario import Scenario, ScenarioError, bundled, load_scenario
 from ped_sim_ros.studies.executor import Executor, opened
 from ped_sim_ros.studies.figures import draw_lattice, new_figure, shrink_png
 
@@ -44,7 +42,8 @@ D_OVER_DCRIT = (0.1, 0.2, 0.35, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.2, 1.4, 2.0, 3.0
 def lattice_scenario(scenario) -> dict:
     """A lattice scenario as a dict: None is the bundled config/nondirected.yaml, a
     mapping is taken as is, a ``Scenario`` is read field by field, a path (or a bundled
-    name such as "nondirected") is read as YAML."""
+    name such as "nondirected") is read by ``load_scenario`` (its errors as ValueError,
+    one line)."""
     if scenario is None:
         scenario = bundled("nondirected")
     if isinstance(scenario, dict):
@@ -52,21 +51,10 @@ def lattice_scenario(scenario) -> dict:
     if isinstance(scenario, Scenario):
         return {"name": scenario.name, "description": scenario.description,
                 "seed": scenario.seed, "model": scenario.model, "lattice": scenario.lattice}
-    path = Path(scenario)
-    if not path.is_file() and path.parent == Path("."):   # a bundled name: "nondirected"
-        try:
-            path = Path(bundled(path.name))
-        except FileNotFoundError:
-            pass
-    if not path.is_file():
-        raise ValueError(f"scenario: expected a YAML file or a mapping, got {scenario!r} "
-                         f"(no such file)")
-    with open(path, encoding="utf-8") as fh:
-        data = yaml.safe_load(fh)
-    if not isinstance(data, dict):
-        raise ValueError(f"scenario: expected a mapping at the top of {path}, got "
-                         f"{type(data).__name__}")
-    return data
+    try:   # the scenario reader: its bounds (file size, YAML budgets, lattice limits)
+        return lattice_scenario(load_scenario(scenario))
+    except ScenarioError as e:
+        raise ValueError(str(e)) from None
 
 
 def lattice_params_from_scenario(scenario, seed: int | None = None,

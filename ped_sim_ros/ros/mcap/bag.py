@@ -37,9 +37,13 @@ def recording_file(path: str | os.PathLike) -> str:
         return path
     meta = os.path.join(path, METADATA)
     if os.path.isfile(meta):
-        try:
+        from ped_sim_ros.scenario import limits, safe_yaml   # (heavy: lazily)
+        try:   # a bag's metadata is input too: its size and the YAML budgets bounded
+            size = os.path.getsize(meta)
+            if size > limits.MAX_FILE_BYTES:
+                raise OSError(f"{size} bytes, more than {limits.MAX_FILE_BYTES}")
             with open(meta, encoding="utf-8") as f:
-                info = (yaml.safe_load(f) or {})["rosbag2_bagfile_information"]
+                info = (safe_yaml.load(f.read()) or {})["rosbag2_bagfile_information"]
             storage = info.get("storage_identifier")
             files = list(info.get("relative_file_paths") or [])
         except (OSError, yaml.YAMLError, KeyError, TypeError, AttributeError) as exc:

@@ -97,10 +97,12 @@ def qos_list_from_yaml(text: str) -> list:
     (exactly as recorded: a profile discovered over DDS has history ``unknown``,
     depth 0; see :func:`playback_qos` for a profile to publish with)."""
     from rclpy.qos import QoSProfile
+
+    from ped_sim_ros.scenario import safe_yaml   # (the scenario package is heavy: lazily)
     if text is None or not str(text).strip():
         return []
-    try:
-        items = yaml.safe_load(text)
+    try:   # a recording's metadata is input too: the YAML budgets (nesting, aliases)
+        items = safe_yaml.load(str(text))
     except yaml.YAMLError as exc:
         raise ValueError(f"offered_qos_profiles is not valid YAML: {exc}") from None
     if not isinstance(items, list):
