@@ -733,3 +733,45 @@ def test_player_node_says_why_it_played_nothing(tmp_path):
         lines = [x for x in proc.stderr.splitlines() if x.startswith("player_node:")]
         assert proc.returncode == rc and "Traceback" not in proc.stderr, (params, proc.stderr)
         assert len(lines) == 1 and why in lines[0], (params, proc.stderr)
+
+
+def test_recorder_takes_the_discovery_range_from_the_environment(ros, tmp_path):
+    """recorder_node (and player_node: the same start-up, ros/context.py) keeps DDS
+    discovery on this machine when ROS_AUTOMATIC_DISCOVERY_RANGE is unset, and follows
+    the variable when it is set (README, Networking): two recorders of one feed, one
+    without the variable (it records the feed), one with OFF (it discovers nothing;
+    the first one's file bounds the wait)."""
+    code = ("import os; from ped_sim_ros.ros import context; ctx = context.init([], "
+            "private=True, loopback=True); print(os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'])")
+    env = {k: v for k, v in os.environ.items() if k != "ROS_AUTOMATIC_DISCOVERY_RANGE"}
+    for value, want in ((None, "LOCALHOST"), ("SUBNET", "SUBNET")):
+        e = env if value is None else dict(env, ROS_AUTOMATIC_DISCOVERY_RANGE=value)
+        out = subprocess.run([sys.executable, "-c", code], env=e, capture_output=True,
+                             text=True, timeout=60)
+        assert out.stdout.split()[-1:] == [want], out.stderr
+    feed = Feed(ros.node)
+    unset, off = str(tmp_path / "unset.mcap"), str(tmp_path / "off.mcap")
+    topics = ", ".join(feed.topics.values())
+    procs = []
+    for path, e in ((unset, env), (off, dict(env, ROS_AUTOMATIC_DISCOVERY_RANGE="OFF"))):
+        procs.append(subprocess.Popen(
+            [sys.executable, "-m", "ped_sim_ros.ros.recorder", "--ros-args", "-p",
+             f"output:={path}", "-p", f"topics:=[{topics}]", "-p",
+             f"max_chunk_duration:={MAX_CHUNK}", "-p", "discovery_period:=0.1"],
+            env=e, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True))
+    try:
+        wait_for(feed.matched, 30, "the first recorder to subscribe")
+        for i in range(N):
+            feed.publish(i)
+        wait_for(lambda: file_count(unset) == 2 * N + 1, 30, "the feed in unset.mcap")
+        assert [p.get_subscription_count() for p in (feed.map_pub, feed.ped_pub)] == [1, 1]
+        for p in procs:
+            assert stop(p, signal.SIGINT)[0] == 0
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+                p.communicate()
+        feed.destroy()
+    info = ros_mcap.read_info(off)            # a finalised recording, of nothing
+    assert info["complete"] and info["message_count"] == 0, info
