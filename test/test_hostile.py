@@ -489,3 +489,45 @@ def test_numbers_in_docs_match_the_code():
                  "MAX_LATTICE_WORK", "DEFAULT_MEMORY_BUDGET"):
         assert name in rows, name
         assert float(rows[name]) == float(getattr(limits, name)), (name, rows[name])
+
+
+def _bound_rows(text: str, section: str | None = None) -> tuple[list, list]:
+    """The rows (input, name, default) of the tables with columns name and default, and
+    (input, bound) of the robots' table, in ``text`` (below the heading ``section``,
+    up to the next heading of its level, when given)."""
+    lines = text.splitlines()
+    if section is not None:
+        start = lines.index(section)
+        level = section.split()[0]
+        end = next((i for i in range(start + 1, len(lines))
+                    if lines[i].split(" ")[0] in ("#" * n for n in range(1, len(level) + 1))),
+                   len(lines))
+        lines = lines[start + 1:end]
+    rows, robots, head = [], [], None
+    for line in lines:
+        if not line.startswith("|"):
+            head = None
+            continue
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if head is None:
+            head = cells
+        elif set("".join(cells)) <= set("- "):
+            continue
+        elif head[1:3] == ["name", "default"]:
+            rows.append(tuple(cells[:3]))
+        elif head[:2] in (["input", "bound"], ["robot input", "bound"]):
+            robots.append(tuple(cells[:2]))
+    return rows, robots
+
+
+def test_readme_lists_every_bound_of_docs_limits():
+    """README's limits section lists every bound of docs/limits.md with its default
+    (docs/limits.md adds the reasons), and points there."""
+    docs_rows, docs_robots = _bound_rows((ROOT / "docs" / "limits.md").read_text())
+    readme = (ROOT / "README.md").read_text()
+    rows, robots = _bound_rows(readme, "### Limits")
+    assert len(docs_rows) >= 40 and len(docs_robots) >= 20      # the tables were found
+    assert rows == docs_rows
+    assert robots == docs_robots
+    section = readme[readme.index("### Limits"):readme.index("## Trajectories for PedPy")]
+    assert "(docs/limits.md)" in section
