@@ -189,3 +189,17 @@ def test_experiment_all_refuses_an_existing_page(tmp_path):
     assert out.returncode == 2 and "Traceback" not in out.stderr
     assert "results.md: exists; give --overwrite" in out.stderr, out.stderr
     assert (tmp_path / "results.md").read_text() == "# the page\n"
+
+
+def test_run_never_writes_over_its_map(tmp_path, capsys):
+    """The scenario's Nav2 map (its YAML and its image) is an input too: refused as an
+    output even with --overwrite."""
+    import shutil
+    shutil.copytree(Path(ROOT) / "config" / "maps", tmp_path / "maps")
+    shutil.copy(Path(ROOT) / "config" / "map_room.yaml", tmp_path / "map_room.yaml")
+    before = {p.name: p.read_bytes() for p in (tmp_path / "maps").iterdir()}
+    for flag, target in (("--picture", "room.pgm"), ("--record", "room.yaml")):
+        line = _refused(capsys, "run", str(tmp_path / "map_room.yaml"), flag,
+                        str(tmp_path / "maps" / target), "--overwrite")
+        assert "that is an input" in line and target in line, line
+    assert {p.name: p.read_bytes() for p in (tmp_path / "maps").iterdir()} == before

@@ -62,6 +62,8 @@ class OccupancyMap:
     resolution: float
     origin: tuple = (0.0, 0.0, 0.0)
     source: str | None = field(default=None, compare=False)
+    #: the image file it was read from (with ``source``, its YAML), if any
+    image: str | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
         d = np.asarray(self.data)
@@ -489,7 +491,7 @@ def load_nav2_map(yaml_path) -> OccupancyMap:
                        str(e).splitlines()[0] if str(e) else type(e).__name__) from None
     cells = image_to_occupancy(gray, alpha, mode, negate, occupied_thresh, free_thresh)
     return OccupancyMap(np.flipud(cells).copy(), resolution, tuple(origin),
-                        source=str(yaml_path))
+                        source=str(yaml_path), image=str(img_path))
 
 
 def _write_pgm(path: Path, pixels: np.ndarray) -> None:

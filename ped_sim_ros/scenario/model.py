@@ -133,9 +133,10 @@ class Scenario:
 
     def input_files(self) -> list[str]:
         """The files a run of this scenario reads, which no output may write over: the
-        scenario file and its Nav2 map YAML (as the loader resolved it)."""
+        scenario file, its Nav2 map YAML and image (as the loader resolved them)."""
         grid = self.world.map if self.world is not None else None
-        return [p for p in (self.path, grid.source if grid is not None else None) if p]
+        maps = (grid.source, grid.image) if grid is not None else ()
+        return [p for p in (self.path, *maps) if p]
 
 
 # --------------------------------------------------------------------------- summary
