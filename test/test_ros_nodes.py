@@ -602,8 +602,10 @@ def test_scenario_node_flows_arrive_at_their_rates(sim, tmp_path):
             return collect()
         c.wait(done, timeout=90.0, what="30 s of sim time of the scenario's flows")
         t0 = min(t for t, _ in first.values())
-        initial = [w for w, (t, _) in first.items() if t == t0]
-        assert len(initial) == 4                             # the initial crowd, together
+        # the initial crowd: the four lowest new ids (placed first), all in the first
+        # frame; an arrival due at once may share that frame (it did under load)
+        initial = sorted(first)[:4]
+        assert [first[w][0] for w in initial] == [t0] * 4, first
         window = (t0 + 0.5, t0 + 30.5)                       # 30 s of arrivals
         west = [w for w, (t, x) in first.items() if window[0] <= t < window[1] and x < 5]
         east = [w for w, (t, x) in first.items() if window[0] <= t < window[1] and x > 25]
