@@ -6,7 +6,6 @@ steps, centre start), 16 seeds unless stated.
 """
 import json
 import math
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -16,6 +15,7 @@ from ped_sim_ros.core.lattice import (
     SQRT3_2, LatticeModel, LatticeParams, _walk, d_crit_lattice, d_crit_theory, kappa,
     lattice_diffusion, lattice_mobility, linear_growth_factor, mark, nearest_site,
     neighbour_table, occupancy_from_field, site_xy, trail_statistics, view_turns)
+from ped_sim_ros.cli.main import build_parser
 from ped_sim_ros.cli.sweep_d import main as cmd_sweep
 from ped_sim_ros.studies.nondirected import (
     lattice_params_from_scenario, run_lattice_scenario, sweep_D)
@@ -378,20 +378,25 @@ def test_run_bundled_scenario_writes_picture(tmp_path):
     json.dumps(out)
 
 
+def sweep_args(*argv):
+    """The namespace ``ped-sim sweep-d ARGV`` gives the command (the real parser)."""
+    return build_parser("sweep-d").parse_args(["sweep-d", *argv])
+
+
 def test_cmd_sweep_json_and_plot(tmp_path, capsys):
     sc = {"name": "small", "model": "active_walker", "seed": 0,
           "lattice": {"size": [40, 40], "n_walkers": 16, "steps": 1500, "T": 400.0,
                       "saturation": 10.0, "D": 0.5}}
     path = tmp_path / "small.yaml"
     path.write_text(yaml.safe_dump(sc))
-    rc = cmd_sweep(SimpleNamespace(scenario=str(path), seeds=2, plot=str(tmp_path / "s.png"),
-                                   json=True))
+    rc = cmd_sweep(sweep_args("--scenario", str(path), "--seeds", "2",
+                              "--plot", str(tmp_path / "s.png"), "--json"))
     assert rc == 0
     res = json.loads(capsys.readouterr().out)
     assert res["d_crit_theory"] == pytest.approx(d_crit_theory(
         lattice_params_from_scenario(str(path))))
     assert len(res["D"]) == len(res["stats"]["top5_share"]["mean"]) >= 8
     assert (tmp_path / "s.png").stat().st_size > 10_000
-    rc = cmd_sweep(SimpleNamespace(scenario=str(tmp_path / "none.yaml"), seeds=2, plot=None,
-                                   json=False))
+    rc = cmd_sweep(sweep_args("--scenario", str(tmp_path / "none.yaml"), "--seeds", "2",
+                              "--plot", ""))
     assert rc == 2

@@ -26,13 +26,11 @@ def main(args) -> int:
     except (ValueError, FileNotFoundError) as exc:
         print(f"ped-sim sweep-d: {exc}", file=sys.stderr)
         return 2
-    # callers such as the tests may pass a namespace without the optional flags
-    d_values = getattr(args, "d_values", None)
-    executor = open_executor(getattr(args, "scheduler", None), "ped-sim sweep-d")
+    executor = open_executor(args.scheduler, "ped-sim sweep-d")
     if executor is None:
         return 2
     with executor:
-        res = sweep_D(params, d_values, args.seeds or 3, executor)
+        res = sweep_D(params, args.d_values, args.seeds or 3, executor)
     if args.plot:
         res["plot"] = plot_sweep(res, args.plot)
     if args.json:
