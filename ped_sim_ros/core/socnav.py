@@ -55,6 +55,11 @@ Metrics (``summary()`` keys; None where a metric is undefined, never NaN):
                      factor w); mean over samples and the maximum, m/s^2. The
                      perception weight uses each pedestrian's direction of motion as
                      e_a (a recording holds no desired directions; at rest e_a = 0).
+
+Text form: ``metric_text`` / ``metric_value`` turn a summary value into the text of a
+diagnostic_msgs/KeyValue and back, for the node's ``<robot>/social_metrics``
+(ros/robot_msgs.py) and for ``ped-sim evaluate`` reading it from a recording
+(trajectories/socnav_eval.py).
 """
 from __future__ import annotations
 
@@ -309,3 +314,34 @@ class SocNavMeter:
             "social_force_mean": self.force_sum / n if n else None,
             "social_force_max": self.force_max if n else None,
         }
+
+
+# --------------------------------------------------------------------------- text form
+def metric_text(v) -> str:
+    """A value of ``summary()`` (or of the settings beside it) as the text of a
+    diagnostic_msgs/KeyValue: None -> ``none``, booleans ``true`` / ``false``, floats
+    in ``repr`` (so they read back exactly), anything else ``str``."""
+    if v is None:
+        return "none"
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return repr(v)
+    return str(v)
+
+
+def metric_value(text: str):
+    """The value of :func:`metric_text`'s ``text`` again: None (``none``, or empty),
+    a boolean, an int, a float, else the text itself."""
+    if text in ("none", ""):
+        return None
+    if text in ("true", "false"):
+        return text == "true"
+    try:
+        return int(text)
+    except ValueError:
+        pass
+    try:
+        return float(text)
+    except ValueError:
+        return text

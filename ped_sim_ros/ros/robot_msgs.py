@@ -8,8 +8,8 @@
 * ``people``: the ``<robot>/people`` PointCloud2 in the sensor frame, with
   ros/cdr.py's encoder (fields x y z vx vy id as the crowd's cloud);
 * ``social_metrics``: diagnostic_msgs/DiagnosticArray of core.socnav.SocNavMeter's
-  summary, one KeyValue per metric (floats in ``repr``, so the numbers read back
-  exactly), and :func:`read_metrics` that reads it back;
+  summary, one KeyValue per metric (core.socnav.metric_text: floats in ``repr``, so
+  the numbers read back exactly), and :func:`read_metrics` that reads it back;
 * ``transforms``: the geometry_msgs/TransformStamped a robot's TF holds (map -> odom,
   odom -> base, base -> sensor), without tf2_msgs; :func:`tf_message` wraps them in a
   tf2_msgs/TFMessage when that package is importable (a full ROS install has it; the
@@ -26,6 +26,7 @@ from geometry_msgs.msg import TransformStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import LaserScan
 
+from ..core.socnav import metric_text, metric_value
 from . import cdr
 
 TF_TYPE = "tf2_msgs/msg/TFMessage"
@@ -88,16 +89,6 @@ def people(ns: int, frame: str, seen, ids: np.ndarray) -> bytes:
                            seen.vxy, np.asarray(ids, np.int64))
 
 
-def _text(v) -> str:
-    if v is None:
-        return "none"
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, float):
-        return repr(v)
-    return str(v)
-
-
 def social_metrics(ns: int, frame: str, robot: str, summary: dict, config: dict
                    ) -> DiagnosticArray:
     """One DiagnosticStatus for ``robot``: name ``<robot>: social navigation``,
@@ -115,30 +106,15 @@ def social_metrics(ns: int, frame: str, robot: str, summary: dict, config: dict
     st.message = (f"{contacts} contact(s), min distance "
                   + ("none" if md is None else f"{md:.2f} m")
                   + f", {summary.get('samples', 0)} samples")
-    st.values = [KeyValue(key=k, value=_text(v)) for k, v in {**summary, **config}.items()]
+    st.values = [KeyValue(key=k, value=metric_text(v)) for k, v in {**summary, **config}.items()]
     m.status = [st]
     return m
-
-
-def _parse(text: str):
-    if text == "none":
-        return None
-    if text in ("true", "false"):
-        return text == "true"
-    try:
-        return int(text)
-    except ValueError:
-        pass
-    try:
-        return float(text)
-    except ValueError:
-        return text
 
 
 def read_metrics(values) -> dict:
     """The mapping of a DiagnosticStatus's KeyValues (what :func:`social_metrics` wrote),
     values as numbers, booleans or None again."""
-    return {kv.key: _parse(kv.value) for kv in values}
+    return {kv.key: metric_value(kv.value) for kv in values}
 
 
 def transform(ns: int, parent: str, child: str, pose) -> TransformStamped:

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core.socnav import RobotForce, SocNavMeter, SocNavSample
+from ..core.socnav import RobotForce, SocNavMeter, SocNavSample, metric_value
 from .mcap_source import CLOUD_SUFFIX, CLOUD_TYPE, _Cdr, _iter_records, decode_cloud
 from .table import TrajectoryError
 
@@ -61,21 +61,6 @@ def decode_diagnostics(data, what: str = "DiagnosticArray") -> tuple[int, list]:
             values[k] = r.string()
         out.append((name, hw, values))
     return stamp, out
-
-
-def _value(text: str):
-    if text in ("none", ""):
-        return None
-    if text in ("true", "false"):
-        return text == "true"
-    try:
-        return int(text)
-    except ValueError:
-        pass
-    try:
-        return float(text)
-    except ValueError:
-        return text
 
 
 def robots_of(path) -> list[str]:
@@ -132,7 +117,7 @@ def evaluate(path, robot: str | None = None, start: float | None = None,
             _, statuses = decode_diagnostics(data, f"{path}: {topic}")
             for _name, hw, values in statuses:
                 if hw == robot:
-                    live = {k: _value(v) for k, v in values.items()}
+                    live = {k: metric_value(v) for k, v in values.items()}
     if not odom:
         raise TrajectoryError(f"{path}: expected {ODOM_TYPE} messages on <ns>/{robot}/odom, "
                               "got none")
