@@ -19,7 +19,9 @@ Modules: ``format`` (bytes: opcodes, record layouts, chunk CRC), ``types`` (type
 names, message definitions, type hashes), ``qos`` (QoS <-> offered_qos_profiles),
 ``writer`` (McapWriter; what log_time means; what a hard kill or a full disk leaves;
 output paths), ``scan`` (the data section walked record by record, every chunk
-checked, through damage), ``reader`` (messages in log-time order), ``bag`` (rosbag2
+checked, through damage), ``probe`` (the file reads and the checks of one record at a
+byte offset that ``scan`` uses), ``loss`` (what a damaged stretch cost, and its line of
+text), ``reader`` (messages in log-time order), ``bag`` (rosbag2
 bag directories, ``metadata.yaml``), ``info`` (``ped-sim info``),
 ``playback`` (replay order and timing, for ros/player.py), ``errors``. This module
 names the public API; the ``record`` benchmark section is ped_sim_ros/bench/record.py.

@@ -23,7 +23,7 @@ MESSAGE_ENCODING = "cdr"
 NS = 1_000_000_000                                      # MCAP times: uint64 nanoseconds
 
 OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 1, 2, 3, 4, 5, 6
-OP_METADATA, OP_DATA_END = 0x0C, 0x0F
+OP_MESSAGE_INDEX, OP_ATTACHMENT, OP_METADATA, OP_DATA_END = 7, 9, 0x0C, 0x0F
 OP_NAMES = {1: "header", 2: "footer", 3: "schema", 4: "channel", 5: "message", 6: "chunk",
             7: "message index", 8: "chunk index", 9: "attachment", 10: "attachment index",
             11: "statistics", 12: "metadata", 13: "metadata index", 14: "summary offset",
@@ -78,6 +78,13 @@ class Buf:
             k = self.string()
             out[k] = self.string()
         return out
+
+
+def exact(b: Buf, rec) -> None:
+    """The fields read from a record must fill it exactly (else its length, or a
+    length inside it, was damaged)."""
+    if b.i != len(rec):
+        raise Corrupt(f"its fields fill {b.i} of its {len(rec)} bytes")
 
 
 class Schema(NamedTuple):

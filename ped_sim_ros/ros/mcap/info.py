@@ -18,7 +18,8 @@ from typing import Any
 from .bag import recording_file
 from .errors import McapReadError
 from .format import NS
-from .scan import Scan, loss_text
+from .loss import loss_text
+from .scan import Scan
 
 
 def read_info(path: str | os.PathLike) -> dict:

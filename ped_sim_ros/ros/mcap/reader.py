@@ -28,10 +28,10 @@ from typing import Any, Callable, Iterable, Iterator, NamedTuple
 from .bag import recording_file
 from .errors import McapReadWarning
 from .format import MESSAGE_ENCODING, SCHEMA_ENCODING
-from .scan import Loss, Scan
+from .scan import Scan
 from .types import absolute_topic, is_importable
 
-__all__ = ["RecordedMessage", "iter_messages", "read_summary", "Scan", "Loss"]
+__all__ = ["RecordedMessage", "iter_messages", "read_summary", "Scan"]
 
 
 class RecordedMessage(NamedTuple):

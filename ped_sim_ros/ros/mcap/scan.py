@@ -24,9 +24,9 @@ A file that simply stops (a hard-killed recorder, a full disk) ends with a recor
 that runs past the end of the file and nothing good after it: that is
 ``truncated``, not a loss (nothing after that byte was ever written completely).
 
-The file is read with ``os.pread`` (not mmap: a recorder may be cutting the file
-back after a write error while we read it, and a mapped page past the new end
-would kill the reader with SIGBUS).
+The checks of one record at a byte offset (a good chunk, a plausible record, a
+message index, the opcode scan of step 3) and the file reads are :mod:`.probe`'s;
+what a loss cost and its line of text are :mod:`.loss`'s.
 """
 from __future__ import annotations
 
@@ -34,95 +34,22 @@ import bisect
 import os
 import struct
 import zlib
-from dataclasses import dataclass, field
 from typing import Any, Callable, Iterator
 
 from mcap.reader import make_reader
 
 from .errors import McapReadError
-from .format import (CHUNK_HEAD_MAX, FOOTER_LEN, MAGIC, MAX_RECORD, OP_CHANNEL, OP_CHUNK,
-                     OP_DATA_END, OP_FOOTER, OP_HEADER, OP_MESSAGE, OP_METADATA, OP_NAMES,
-                     OP_SCHEMA, RECORD_HEAD_LEN, Buf, Channel, Corrupt, Schema, chunk_records,
-                     compression_label, decompress, read_channel, read_chunk_head, read_header,
-                     read_message, read_metadata, read_schema, record_head)
+from .format import (FOOTER_LEN, MAGIC, MAX_RECORD, OP_ATTACHMENT, OP_CHANNEL, OP_CHUNK,
+                     OP_DATA_END, OP_FOOTER, OP_HEADER, OP_MESSAGE, OP_MESSAGE_INDEX,
+                     OP_METADATA, OP_NAMES, OP_SCHEMA, RECORD_HEAD_LEN, Buf, Channel, Corrupt,
+                     Schema, chunk_records, compression_label, exact, read_chunk_head,
+                     read_header, read_metadata, read_schema, read_channel, read_message,
+                     record_head)
+from .loss import Loss, account, loss_text
+from .probe import Probe, plausible_op
 
-OP_MESSAGE_INDEX = 7
-#: Opcodes of records that may follow the data-end record (the summary section).
-SUMMARY_OPS = frozenset({2, 3, 4, 8, 10, 11, 13, 14})
-KNOWN_COMPRESSIONS = ("", "zstd", "lz4")
-_BLOCK = 1 << 20                      # bytes per read while searching for a record
-_DATA_END = bytes([OP_DATA_END]) + struct.pack("<Q", 4)
-
-
-@dataclass
-class Loss:
-    """A stretch of the data section that could not be read, and what was in it."""
-    offset: int                        # byte where the damage starts
-    end: int                           # byte where reading went on (or the end)
-    reason: str
-    chunks: int = 0                    # chunk records in the stretch
-    messages: int | None = None        # messages in them; None = not known
-    by_channel: dict[int, int] = field(default_factory=dict)
-    start_ns: int | None = None        # log-time range of the lost messages
-    end_ns: int | None = None
-
-    def add_times(self, t0: int, t1: int) -> None:
-        self.start_ns = t0 if self.start_ns is None else min(self.start_ns, t0)
-        self.end_ns = t1 if self.end_ns is None else max(self.end_ns, t1)
-
-
-class _File:
-    """Positional reads (and a block-wise search) on an open file."""
-
-    def __init__(self, path: str) -> None:
-        self.fd = os.open(path, os.O_RDONLY | getattr(os, "O_CLOEXEC", 0))
-        self.size = os.fstat(self.fd).st_size
-
-    def read(self, offset: int, n: int) -> bytes:
-        n = max(0, min(n, self.size - offset))
-        parts, got = [], 0
-        while got < n:
-            b = os.pread(self.fd, n - got, offset + got)
-            if not b:
-                break
-            parts.append(b)
-            got += len(b)
-        return b"".join(parts)
-
-    def find(self, pattern: bytes, start: int, end: int) -> int:
-        """First offset in [start, end) where ``pattern`` begins, or -1."""
-        pos = start
-        while pos < end:
-            data = self.read(pos, _BLOCK + len(pattern) - 1)
-            i = data.find(pattern)
-            if 0 <= i and pos + i < end:
-                return pos + i
-            if len(data) < len(pattern):
-                return -1
-            pos += _BLOCK
-        return -1
-
-    def close(self) -> None:
-        if self.fd >= 0:
-            os.close(self.fd)
-            self.fd = -1
-
-
-OP_ATTACHMENT = 9
 #: Summary-section records: in the data section they can only be damage.
 DATA_SECTION_NEVER = frozenset({8, 10, 11, 13, 14})
-
-
-def _exact(b: Buf, rec) -> None:
-    """The fields read from a record must fill it exactly (else its length, or a
-    length inside it, was damaged)."""
-    if b.i != len(rec):
-        raise Corrupt(f"its fields fill {b.i} of its {len(rec)} bytes")
-
-
-def _plausible_op(op: int) -> bool:
-    """An opcode a record may have (1..15 are defined, >= 0x80 private)."""
-    return 1 <= op <= 0x0F or op >= 0x80
 
 
 class Scan:
@@ -160,7 +87,7 @@ class Scan:
         self._chunk_starts: list[int] = []
         self._chunk_index: dict[int, Any] = {}
         try:
-            self._f = _File(self.path)
+            self._f = Probe(self.path)
         except OSError as exc:
             raise McapReadError(f"cannot read {self.path!r}: {exc.strerror}") from exc
         self.size = self._f.size
@@ -208,6 +135,7 @@ class Scan:
         self.summary_start, self._summary_offset_start, self._summary_crc = \
             struct.unpack_from("<QQI", tail, RECORD_HEAD_LEN)
         self._footer_at = at
+        self._f.summary_start = self.summary_start    # where the data section ends
 
     def _load_summary(self) -> None:
         """The summary (mcap's parser), if its CRC matches; else summary_problem."""
@@ -267,7 +195,7 @@ class Scan:
             body = Buf(b.take(length))
             if op == OP_SCHEMA:
                 s = read_schema(body)
-                _exact(body, body.b)
+                exact(body, body.b)
                 if verified and s.id not in self._trusted_schemas:
                     self.schemas[s.id] = s
                     self._trusted_schemas.add(s.id)
@@ -275,7 +203,7 @@ class Scan:
                     self.schemas.setdefault(s.id, s)
             elif op == OP_CHANNEL:
                 c = read_channel(body)
-                _exact(body, body.b)
+                exact(body, body.b)
                 if verified and c.id not in self._trusted_channels:
                     self.channels[c.id] = c
                     self._trusted_channels.add(c.id)
@@ -325,7 +253,7 @@ class Scan:
             name = OP_NAMES.get(op, f"opcode 0x{op:02x}")
             end = pos + RECORD_HEAD_LEN + length
             problem, claimed = None, None
-            if not _plausible_op(op) or length > MAX_RECORD:
+            if not plausible_op(op) or length > MAX_RECORD:
                 problem = f"corrupt record at byte {pos}: {name} claims {length} bytes"
             elif end > self.size:
                 problem = (f"truncated {name} record at byte {pos}: {length} bytes "
@@ -333,24 +261,24 @@ class Scan:
                            "(recording was interrupted)")
             elif op == OP_FOOTER and pos != self.size - len(MAGIC) - FOOTER_LEN:
                 problem, claimed = f"corrupt record at byte {pos}: a footer inside the file", end
-            elif op == OP_DATA_END and (length != 4 or not self._data_end_candidate(pos)):
+            elif op == OP_DATA_END and (length != 4 or not self._f.data_end_candidate(pos)):
                 problem, claimed = (f"corrupt record at byte {pos}: a data-end record "
                                     "that does not end the data section"), end
             elif op != OP_CHUNK and pos in self._chunk_index:
                 problem, claimed = (f"corrupt record at byte {pos}: the chunk index lists a "
                                     f"chunk there, the file has {name}"), end
             if problem is None and op == OP_MESSAGE_INDEX and \
-                    self._message_index_at(pos) is None:
+                    self._f.message_index_at(pos) is None:
                 problem, claimed = (f"corrupt {name} record at byte {pos}: not a "
                                     "well-formed message index"), end
             if problem is None and op in DATA_SECTION_NEVER:
                 problem, claimed = (f"corrupt record at byte {pos}: {name} does not belong "
                                     "in the data section"), end
-            if problem is None and op == OP_ATTACHMENT and not self._attachment_ok(pos, length):
+            if problem is None and op == OP_ATTACHMENT and not self._f.attachment_ok(pos, length):
                 problem, claimed = (f"corrupt {name} record at byte {pos}: its fields "
                                     "disagree with its length"), end
             if (op != OP_CHUNK or problem is not None) and \
-                    self._chunk_candidate(pos, True, any_op=True):
+                    self._f.chunk_candidate(pos, True, any_op=True):
                 if op != OP_CHUNK:                   # a chunk with a damaged opcode
                     self._note(pos, f"corrupt record at byte {pos}: {name} whose body is "
                                     "a good chunk (damaged opcode): read as the chunk")
@@ -366,13 +294,13 @@ class Scan:
             try:
                 if op == OP_CHUNK:
                     if skip_chunk is not None:
-                        found = self._chunk_at(pos, check_crc=False, any_op=True)
+                        found = self._f.chunk_at(pos, check_crc=False, any_op=True)
                         if found is not None and found[2] == length and \
                                 skip_chunk(found[0].start, found[0].end):
                             self._count_chunk(found[0].compression)
                             pos = end
                             continue
-                    found = self._chunk_at(pos, any_op=True)
+                    found = self._f.chunk_at(pos, any_op=True)
                     if found is None:
                         raise Corrupt(self._chunk_problem(pos, length))
                     head, records, total = found
@@ -386,14 +314,14 @@ class Scan:
                     yield pos, msgs
                     pos = end
                     continue
-                if op == OP_MESSAGE and self._message_index_at(pos, any_op=True):
+                if op == OP_MESSAGE and self._f.message_index_at(pos, any_op=True):
                     # Our writer puts every message in a chunk: a "message" shaped
                     # exactly like a message index is one with a damaged opcode.
                     self._note(pos, f"corrupt record at byte {pos}: a message index with "
                                     "a damaged opcode (skipped as an index)")
                     pos = end
                     continue
-                if op == OP_MESSAGE and self._channel_shaped(pos, length):
+                if op == OP_MESSAGE and self._f.channel_shaped(pos, length):
                     # ... and one shaped exactly like a channel record (opcode 4 -> 5).
                     self._note(pos, f"corrupt record at byte {pos}: a channel record with "
                                     "a damaged opcode (read as the channel)")
@@ -410,12 +338,12 @@ class Scan:
                     elif op == OP_HEADER:
                         b = Buf(rec)
                         header = read_header(b)
-                        _exact(b, rec)
+                        exact(b, rec)
                         self.header = header
                     elif op == OP_METADATA:
                         b = Buf(rec)
                         mname, meta = read_metadata(b)
-                        _exact(b, rec)
+                        exact(b, rec)
                         self.metadata[mname] = meta
                     elif op == OP_DATA_END:
                         self.data_end = True
@@ -449,7 +377,7 @@ class Scan:
             return []
         op, length = record_head(hdr)
         try:
-            found = self._chunk_at(offset, any_op=True)
+            found = self._f.chunk_at(offset, any_op=True)
             if found is not None:
                 return self._inner(found[1], want, bool(found[0].crc))
             return self._inner(hdr + self._f.read(offset + RECORD_HEAD_LEN, length), want)
@@ -473,8 +401,8 @@ class Scan:
             # The earliest of: the end the record claims (if a record starts there;
             # the damage was inside its body) and the next good chunk or data end
             # (which is before it if the claimed length itself was damaged).
-            found = self._resync(pos + 1)
-            if claimed_end is not None and self._plausible_at(claimed_end) and \
+            found = self._f.resync(pos + 1)
+            if claimed_end is not None and self._f.plausible_at(claimed_end) and \
                     (found is None or claimed_end <= found):
                 found = claimed_end
             nxt = found
@@ -482,210 +410,11 @@ class Scan:
             self._truncate(pos, reason)            # the recording simply stops here
             return None
         loss = Loss(pos, self.size if nxt is None else nxt, reason)
-        self._account(loss, op)
+        account(loss, op, self._f, self._chunk_index)
         self.losses.append(loss)
         if nxt is None and not self.footer_ok:
             self._truncate(pos, reason)
         return nxt
-
-    def _plausible_at(self, pos: int) -> bool:
-        """A record (known opcode, length within the file) starts at ``pos``, or the
-        file ends there."""
-        if pos == self.size:
-            return True
-        hdr = self._f.read(pos, RECORD_HEAD_LEN)
-        if len(hdr) < RECORD_HEAD_LEN:
-            return False
-        op, length = record_head(hdr)
-        return _plausible_op(op) and pos + RECORD_HEAD_LEN + length <= self.size
-
-    def _chunk_at(self, q: int, check_crc: bool = True, any_op: bool = False
-                  ) -> tuple[Any, bytes | None, int] | None:
-        """(head, records, record length) of a chunk starting at ``q``, else None.
-
-        The chunk head (not covered by the CRC) must be well formed: known
-        compression, start <= end, a sane size, its records inside the file. The
-        record's own length field is tried first, then the records-length field
-        inside the chunk, so a damaged length field does not lose a good chunk. With check_crc the
-        records must decompress to the size given and match the CRC (records is
-        None without). any_op: whatever the opcode byte says."""
-        hdr = self._f.read(q, RECORD_HEAD_LEN)
-        if len(hdr) < RECORD_HEAD_LEN:
-            return None
-        op, claimed = record_head(hdr)
-        if op != OP_CHUNK and not any_op:
-            return None
-        raw = self._f.read(q + RECORD_HEAD_LEN, CHUNK_HEAD_MAX)
-        try:
-            b = Buf(raw)
-            head = read_chunk_head(b)
-            records_len = b.u("Q")
-        except Corrupt:
-            return None
-        if head.compression not in KNOWN_COMPRESSIONS or head.start > head.end \
-                or head.size > MAX_RECORD:
-            return None
-        # Which length: the record's own length field, or the records-length field
-        # inside the chunk (either may carry the damaged bit). Preferred: the one
-        # after which a record (or the end of the file) follows, the record's own
-        # first; a compressed frame followed by stray bytes still decompresses, so a
-        # length that passes the CRC is not proof enough on its own.
-        outer = claimed - head.records_at - 8
-        fallback = None
-        for n in (outer, records_len) if records_len != outer else (outer,):
-            total = head.records_at + 8 + n
-            if n < 0 or q + RECORD_HEAD_LEN + total > self.size:
-                continue
-            followed = self._plausible_at(q + RECORD_HEAD_LEN + total)
-            if not check_crc:
-                if followed:
-                    return head, None, total
-                fallback = fallback or (head, None, total)
-                continue
-            start = q + RECORD_HEAD_LEN + head.records_at + 8
-            try:
-                data = decompress(head.compression, self._f.read(start, n), head.size)
-            except Corrupt:
-                continue
-            if len(data) == head.size and (not head.crc or zlib.crc32(data) == head.crc):
-                if followed:
-                    return head, data, total
-                if n == outer:                   # the next record may be the damage
-                    fallback = fallback or (head, data, total)
-        return fallback
-
-    def _chunk_candidate(self, q: int, check_crc: bool, any_op: bool = False) -> Any:
-        """The chunk head at ``q`` if a good chunk record starts there (see _chunk_at)."""
-        found = self._chunk_at(q, check_crc, any_op)
-        return None if found is None else found[0]
-
-    def _channel_shaped(self, pos: int, length: int) -> bool:
-        """The record at ``pos`` parses exactly as a channel record (whatever its
-        opcode says): a topic, a message encoding and a metadata map filling it."""
-        rec = self._f.read(pos + RECORD_HEAD_LEN, length)
-        try:
-            b = Buf(rec)
-            c = read_channel(b)
-            _exact(b, rec)
-        except Corrupt:
-            return False
-        return c.topic.startswith("/") and c.message_encoding.isprintable()
-
-    def _attachment_ok(self, pos: int, length: int) -> bool:
-        """An attachment record's fields (times, name, media type, data, CRC) add up
-        to its length."""
-        try:
-            b = Buf(self._f.read(pos + RECORD_HEAD_LEN, min(length, 1 << 16)))
-            b.u("Q")
-            b.u("Q")
-            b.string()
-            b.string()
-            n = b.u("Q")
-        except Corrupt:
-            return False
-        return b.i + n + 4 == length
-
-    def _data_end_candidate(self, q: int) -> bool:
-        """A data-end record at ``q``, followed by the summary, the footer or the end."""
-        after = q + RECORD_HEAD_LEN + 4
-        if after > self.size:
-            return False
-        if self.footer_ok and self.summary_start:
-            return after == self.summary_start
-        if after == self.size:
-            return True
-        nxt = self._f.read(after, 1)
-        return bool(nxt) and nxt[0] in SUMMARY_OPS
-
-    def _resync(self, start: int) -> int | None:
-        """The next good chunk or data-end record at or after ``start`` (opcode scan)."""
-        limit = self.summary_start if self.footer_ok and self.summary_start else self.size
-        end_at = self._f.find(_DATA_END, start, limit)
-        while end_at >= 0 and not self._data_end_candidate(end_at):
-            end_at = self._f.find(_DATA_END, end_at + 1, limit)
-        stop = end_at if end_at >= 0 else limit
-        q = self._f.find(bytes([OP_CHUNK]), start, stop)
-        while q >= 0:
-            if self._chunk_candidate(q, check_crc=True) is not None:
-                return q
-            q = self._f.find(bytes([OP_CHUNK]), q + 1, stop)
-        return end_at if end_at >= 0 else None
-
-    def _message_index_at(self, q: int, any_op: bool = False
-                          ) -> tuple[int, list[int], int] | None:
-        """(channel id, log times, end offset) of a well-formed message index record
-        at ``q``, else None (any_op: whatever its opcode byte says)."""
-        hdr = self._f.read(q, RECORD_HEAD_LEN + 6)
-        if len(hdr) < RECORD_HEAD_LEN + 6:
-            return None
-        op, length = record_head(hdr[:RECORD_HEAD_LEN])
-        if (op != OP_MESSAGE_INDEX and not any_op) or length < 6 or length > MAX_RECORD \
-                or q + RECORD_HEAD_LEN + length > self.size:
-            return None
-        cid, n_bytes = struct.unpack_from("<HI", hdr, RECORD_HEAD_LEN)
-        if n_bytes != length - 6 or n_bytes % 16:
-            return None
-        body = self._f.read(q + RECORD_HEAD_LEN + 6, n_bytes)
-        times = [t for t, _ in struct.iter_unpack("<QQ", body)]
-        return cid, times, q + RECORD_HEAD_LEN + length
-
-    def _add_index(self, loss: Loss, found: tuple[int, list[int], int]) -> None:
-        cid, times, _end = found
-        loss.messages = (loss.messages or 0) + len(times)
-        loss.by_channel[cid] = loss.by_channel.get(cid, 0) + len(times)
-        if times:
-            loss.add_times(min(times), max(times))
-
-    def _account(self, loss: Loss, op: int) -> None:
-        """Count what ``loss`` cost: chunks, messages per channel, log-time range."""
-        if self._chunk_index:                       # the summary lists every chunk
-            lost = [ci for off, ci in self._chunk_index.items()
-                    if loss.offset <= off < loss.end]
-            loss.chunks = len(lost)
-            known = True
-            for ci in lost:
-                loss.add_times(ci.message_start_time, ci.message_end_time)
-                found = [self._message_index_at(o) for o in ci.message_index_offsets.values()]
-                if ci.message_index_offsets and all(found):
-                    for x in found:
-                        self._add_index(loss, x)
-                else:
-                    known = False
-            if lost and not known:
-                loss.messages = None
-            elif not lost:
-                loss.messages = 0
-            return
-        # No summary: the message index records in the stretch and right after it.
-        if self._message_index_at(loss.offset, any_op=True) is not None:
-            loss.messages = 0                       # a damaged index: nothing lost
-            return
-        head = self._chunk_candidate(loss.offset, check_crc=False, any_op=True)
-        loss.chunks = int(op == OP_CHUNK or head is not None)
-        q = self._f.find(bytes([OP_CHUNK]), loss.offset + 1, loss.end)
-        while q >= 0:
-            if self._chunk_candidate(q, check_crc=False) is not None:
-                loss.chunks += 1
-            q = self._f.find(bytes([OP_CHUNK]), q + 1, loss.end)
-        q = self._f.find(bytes([OP_MESSAGE_INDEX]), loss.offset + 1, loss.end)
-        while q >= 0:
-            found = self._message_index_at(q)
-            if found is not None:
-                self._add_index(loss, found)
-                q = self._f.find(bytes([OP_MESSAGE_INDEX]), found[2], loss.end)
-            else:
-                q = self._f.find(bytes([OP_MESSAGE_INDEX]), q + 1, loss.end)
-        q = loss.end if loss.chunks else self.size
-        while q < self.size:                        # the lost chunk's own indexes
-            found = self._message_index_at(q)
-            if found is None:
-                break
-            self._add_index(loss, found)
-            q = found[2]
-        if loss.messages is None and loss.chunks == 0:
-            loss.messages = 0
-        if loss.messages is None and head is not None:   # the head's claim, unchecked
-            loss.add_times(head.start, head.end)
 
     # ------------------------------------------------------------------ report
     @property
@@ -701,22 +430,3 @@ class Scan:
             out.append((self.summary_start, self.summary_problem))
         return sorted(out, key=lambda p: p[0])
 
-
-def _ns_text(ns: int) -> str:
-    return f"{ns // 1_000_000_000}.{ns % 1_000_000_000:09d}"
-
-
-def loss_text(loss: Loss, channels: dict[int, Channel]) -> str:
-    """One line: where, why, and what was lost."""
-    if loss.offset == loss.end:
-        return loss.reason                         # repaired or skipped: nothing lost
-    if loss.messages is None:
-        what = "an unknown number of messages"
-    else:
-        per = ", ".join(f"{channels[c].topic if c in channels else f'channel {c}'} {n}"
-                        for c, n in sorted(loss.by_channel.items()))
-        what = f"{loss.messages} messages" + (f" ({per})" if per else "")
-    span = (f", log time {_ns_text(loss.start_ns)}..{_ns_text(loss.end_ns)} s"
-            if loss.start_ns is not None else "")
-    return (f"{loss.reason}; skipped bytes {loss.offset}..{loss.end}: {loss.chunks} "
-            f"chunk{'s' if loss.chunks != 1 else ''}, {what}{span}")
