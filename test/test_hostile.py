@@ -220,11 +220,11 @@ def test_map_refused_from_the_header_before_decoding(tmp_path, monkeypatch):
                                      "negate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n")
     (tmp_path / "s.yaml").write_text("world: {map: m.yaml}\nflows:\n  - {source: {point: "
                                      "[1, 1]}, direction: [1, 0], initial: 1}\n")
-    import ped_sim_ros.scenario.load as loader
+    import ped_sim_ros.scenario.world_section as world_section
 
     def never(*a, **k):
         raise AssertionError("the map was decoded")
-    monkeypatch.setattr(loader, "load_nav2_map", never)
+    monkeypatch.setattr(world_section, "load_nav2_map", never)
     with pytest.raises(ScenarioError, match=r"world\.map: .*at most 100000000 cells.*"
                                             r"16000 x 16000"):
         load_scenario(tmp_path / "s.yaml")

@@ -1,8 +1,9 @@
 """Errors and parsing shared by every reader of a specification.
 
-Scenario files (``scenario.load``), Nav2 map files (``maps``), areas
-(``geometry.Area``) and the ROS requests (``ros.services``) read their numbers, points
-and YAML here, so a value is checked once and its error reads the same everywhere.
+Scenario files (``scenario.load`` and its section readers), Nav2 map files
+(``maps``), areas (``geometry.Area``) and the ROS requests (``ros.services``) read their
+numbers, points and YAML here, so a value is checked once and its error reads the same
+everywhere.
 
 A bad value raises ``SpecError`` (a ValueError) whose text is ``field: expected ...,
 got ...``, the format of ``core.params``; a reader that knows the file prefixes it with
