@@ -2,7 +2,7 @@
 ``<robot>/people`` cloud (10 Hz) cost the node in a crowd of 10,000 walkers, as share
 of one core (issue 13's target: under 5 % each).
 
-The world is core.sensors.bench_world: a square room at 0.5 walkers/m^2 (10,000
+The world is ``bench_world``: a square room at 0.5 walkers/m^2 (10,000
 walkers, 141 m across), walled, with 1 m pillars every 10 m, the sensor in the middle;
 ranges 10 m (an indoor lidar) and 30 m. Each case times what the node does per
 message (ros/fleet.py, ``Sensors.sense``): the core computation (ray casting /
@@ -17,10 +17,29 @@ import time
 
 import numpy as np
 
-from ped_sim_ros.core.sensors import (LaserScanner, LaserSpec, PeopleDetector, PeopleSpec,
-                                      bench_world)
+from ped_sim_ros.core.sensors import LaserScanner, LaserSpec, PeopleDetector, PeopleSpec
 
 RATE = 10.0     # Hz, both sensors
+
+
+def bench_world(n: int = 10_000, density: float = 0.5, seed: int = 0):
+    """A square room holding n walkers at ``density`` /m^2 (uniform, random velocities),
+    walled around, with a regular grid of 1 m square pillars every 10 m (4 segments
+    each) and the sensor at the centre. Returns (segments, pos, vel, pose)."""
+    rng = np.random.default_rng(seed)
+    side = math.sqrt(n / density)
+    segs = [(0, 0, side, 0), (side, 0, side, side), (side, side, 0, side), (0, side, 0, 0)]
+    for cx in np.arange(5.0, side - 2.0, 10.0):
+        for cy in np.arange(5.0, side - 2.0, 10.0):
+            x0, y0, x1, y1 = cx - 0.5, cy - 0.5, cx + 0.5, cy + 0.5
+            segs += [(x0, y0, x1, y0), (x1, y0, x1, y1), (x1, y1, x0, y1), (x0, y1, x0, y0)]
+    segs = np.array(segs, float)
+    pos = rng.uniform(0.3, side - 0.3, (n, 2))
+    ang = rng.uniform(-math.pi, math.pi, n)
+    sp = rng.normal(1.34, 0.26, n)
+    vel = np.column_stack([sp * np.cos(ang), sp * np.sin(ang)])
+    pose = (0.5 * side + 0.3, 0.5 * side + 0.2, 0.4)
+    return segs, pos, vel, pose
 
 
 def _best_ms(fn, calls: int, repeats: int = 5) -> float:

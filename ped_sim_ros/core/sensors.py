@@ -29,13 +29,12 @@ Cost: one pass over the crowd and the segments keeps only what lies within range
 (distance test in numba, O(N + M)); each kept circle or segment is then cast only on
 the beams inside the angle it subtends as seen from the sensor, and the people
 detector tests each sight line only against the occluders and segments listed in its
-angular bin. Never all beams x the whole crowd. ``benchmark()`` measures both at
-10,000 walkers.
+angular bin. Never all beams x the whole crowd. ``ped-sim bench`` (section sensors,
+bench/sensors.py) measures both at 10,000 walkers.
 """
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass, fields
 from typing import NamedTuple
 
@@ -553,81 +552,3 @@ class PeopleDetector:
             xy = seen.xy + self.rng.normal(0.0, sp.position_noise, seen.xy.shape)
             seen = Seen(seen.rows, xy, seen.vxy)
         return seen
-
-
-# --------------------------------------------------------------------------- benchmark
-def bench_world(n: int = 10_000, density: float = 0.5, seed: int = 0):
-    """A square room holding n walkers at ``density`` /m^2 (uniform, random velocities),
-    walled around, with a regular grid of 1 m square pillars every 10 m (4 segments
-    each) and the sensor at the centre. Returns (segments, pos, vel, pose)."""
-    rng = np.random.default_rng(seed)
-    side = math.sqrt(n / density)
-    segs = [(0, 0, side, 0), (side, 0, side, side), (side, side, 0, side), (0, side, 0, 0)]
-    for cx in np.arange(5.0, side - 2.0, 10.0):
-        for cy in np.arange(5.0, side - 2.0, 10.0):
-            x0, y0, x1, y1 = cx - 0.5, cy - 0.5, cx + 0.5, cy + 0.5
-            segs += [(x0, y0, x1, y0), (x1, y0, x1, y1), (x1, y1, x0, y1), (x0, y1, x0, y0)]
-    segs = np.array(segs, float)
-    pos = rng.uniform(0.3, side - 0.3, (n, 2))
-    ang = rng.uniform(-math.pi, math.pi, n)
-    sp = rng.normal(1.34, 0.26, n)
-    vel = np.column_stack([sp * np.cos(ang), sp * np.sin(ang)])
-    pose = (0.5 * side + 0.3, 0.5 * side + 0.2, 0.4)
-    return segs, pos, vel, pose
-
-
-def benchmark(n: int = 10_000, density: float = 0.5, ranges=(10.0, 30.0), repeat: int = 200,
-              rate: float = 10.0, seed: int = 0) -> list[dict]:
-    """ms per call of a 720-beam scan and of the visible-people computation for one
-    sensor in ``bench_world`` (n walkers, density /m^2), and the share of one core they
-    take at ``rate`` Hz. A benchmark, never a test."""
-    segs, pos, vel, pose = bench_world(n, density, seed)
-    out = []
-    for rmax in ranges:
-        scanner = LaserScanner(LaserSpec(range_max=rmax), np.random.default_rng(seed))
-        legs = LaserScanner(LaserSpec(range_max=rmax, legs=True), np.random.default_rng(seed))
-        cases = {
-            "scan": lambda: scanner.scan(pose, segs, pos, vel),
-            "scan_legs": lambda: legs.scan(pose, segs, pos, vel),
-            "people": lambda: visible_walkers(pose, segs, pos, vel, range_max=rmax),
-        }
-        for name, fn in cases.items():
-            fn()  # compile (cached on disk after the first run)
-            t0 = time.perf_counter()
-            for _ in range(repeat):
-                res = fn()
-            ms = (time.perf_counter() - t0) / repeat * 1e3
-            seen = len(res.rows) if name == "people" else int(np.sum(res[1] >= 0))
-            key = "walkers_seen" if name == "people" else "beams_on_walkers"
-            out.append({"case": name, "walkers": n, "density": density, "range_max": rmax,
-                        "beams": scanner.spec.n_beams, "segments": len(segs),
-                        "ms_per_call": round(ms, 4),
-                        "core_share_pct": round(ms * 1e-3 * rate * 100.0, 3), key: seen})
-    return out
-
-
-def main(argv=None) -> int:
-    import argparse
-    import json
-    ap = argparse.ArgumentParser(description="time the simulated lidar and people detector")
-    ap.add_argument("--walkers", type=int, default=10_000)
-    ap.add_argument("--density", type=float, default=0.5)
-    ap.add_argument("--repeat", type=int, default=200)
-    ap.add_argument("--json", action="store_true")
-    a = ap.parse_args(argv)
-    rate = 10.0
-    rows = benchmark(a.walkers, a.density, repeat=a.repeat, rate=rate)
-    if a.json:
-        print(json.dumps(rows, indent=1))
-    else:
-        for r in rows:
-            what = (f"{r['walkers_seen']} walkers seen" if "walkers_seen" in r
-                    else f"{r['beams_on_walkers']} beams on walkers")
-            print(f"{r['case']:10s} range {r['range_max']:5.1f} m  {r['ms_per_call']:8.3f} ms"
-                  f"  {r['core_share_pct']:6.2f} % of a core at {rate:g} Hz  ({what}, "
-                  f"{r['segments']} segments)")
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
