@@ -1,13 +1,15 @@
-"""Simulated lidar and people detector (core/sensors.py): analytic ranges, REP 117,
-noise statistics, walls and walkers that hide walkers, and agreement with brute force."""
+"""Simulated lidar and people detector (core/laser.py, core/people.py, core/sensors.py):
+analytic ranges, REP 117, noise statistics, walls and walkers that hide walkers, and
+agreement with brute force."""
 import json
 import math
 
 import numpy as np
 import pytest
 
-from ped_sim_ros.core.sensors import (LaserScanner, LaserSpec, PeopleDetector, PeopleSpec,
-                                      sensor_pose, visible_walkers)
+from ped_sim_ros.core.laser import LaserScanner, LaserSpec
+from ped_sim_ros.core.people import PeopleDetector, PeopleSpec, visible_walkers
+from ped_sim_ros.core.sensors import sensor_pose
 
 WALL = np.array([[4.0, -3.0, 4.0, 3.0]])       # a wall across the x axis at x = 4
 

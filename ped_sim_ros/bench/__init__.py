@@ -13,7 +13,7 @@ One module per section (``--only``):
   node     the ROS node sustaining N walkers at 20 Hz in real time (ros/sim_node.py).
   lattice  the paper's Fig. 5 run (100 walkers, 5000 steps, 100x100).
   sensors  one robot's scan (720 beams) and people cloud at 10 Hz in a crowd of 10,000:
-           share of one core (ros/fleet.py, core/sensors.py).
+           share of one core (ros/fleet.py, core/laser.py, core/people.py).
 ``scenes`` builds the corridor they share, ``report`` runs the sections and prints them.
 Timing here, correctness in the tests: no test asserts a time.
 """

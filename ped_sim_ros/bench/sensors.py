@@ -6,7 +6,7 @@ The world is ``bench_world``: a square room at 0.5 walkers/m^2 (10,000
 walkers, 141 m across), walled, with 1 m pillars every 10 m, the sensor in the middle;
 ranges 10 m (an indoor lidar) and 30 m. Each case times what the node does per
 message (ros/fleet.py, ``Sensors.sense``): the core computation (ray casting /
-visibility, core/sensors.py) and the message (LaserScan built and serialized; the
+visibility, core/laser.py and core/people.py) and the message (LaserScan built and serialized; the
 people cloud encoded by ros/cdr.py). The best of ``repeats`` blocks is kept (other
 processes on a shared machine only ever add time).
 """
@@ -17,7 +17,8 @@ import time
 
 import numpy as np
 
-from ped_sim_ros.core.sensors import LaserScanner, LaserSpec, PeopleDetector, PeopleSpec
+from ped_sim_ros.core.laser import LaserScanner, LaserSpec
+from ped_sim_ros.core.people import PeopleDetector, PeopleSpec
 
 RATE = 10.0     # Hz, both sensors
 

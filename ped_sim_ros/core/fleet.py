@@ -22,8 +22,8 @@ Sensors of a robot (``parse_sensors``; for an external robot the same mapping wi
 
     frame: r1/base_scan       # [<name>/base_scan] frame of <name>/scan and <name>/people
     mount: [0.1, 0.0, 0.0]    # [0, 0, 0] x, y (m), yaw (rad) of the sensor in the base frame
-    scan: {range_max: 8.0}    # [{}] the fields of core.sensors.LaserSpec; false = no scan
-    people: {range_max: 6.0}  # [{}] the fields of core.sensors.PeopleSpec; false = none
+    scan: {range_max: 8.0}    # [{}] the fields of core.laser.LaserSpec; false = no scan
+    people: {range_max: 6.0}  # [{}] the fields of core.people.PeopleSpec; false = none
 
 Every mistake is a ValueError of one line naming the field, e.g.
 ``robots[0].sensors.scan.range_max: expected > 0.0, got -1``.
@@ -38,7 +38,8 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 from .robot import RobotSpec
-from .sensors import LaserSpec, PeopleSpec
+from .laser import LaserSpec
+from .people import PeopleSpec
 
 CMD_VEL_TYPES = ("auto", "twist", "twist_stamped")
 ROBOT_KEYS = ("name", "start", "goal", "goal_radius", "cmd_vel", "odom_frame", "base_frame",

@@ -23,10 +23,10 @@ and never steps into its footprint (core/contacts.py, wired in core/sim.py).
 Sensors, for built-in robots and for external ones (``robot_sensors``; an external
 robot is named by its topic's namespace), each at its own rate of sim time:
 
-* ``<robot>/scan``: sensor_msgs/LaserScan (core.sensors.LaserScanner: walls, map
+* ``<robot>/scan``: sensor_msgs/LaserScan (core.laser.LaserScanner: walls, map
   obstacles, walker bodies; Gaussian range noise seeded from the node's ``seed``);
 * ``<robot>/people``: sensor_msgs/PointCloud2 in the sensor frame of the walkers the
-  robot sees (core.sensors.PeopleDetector: range, field of view, occlusion by borders
+  robot sees (core.people.PeopleDetector: range, field of view, occlusion by borders
   and nearer walkers), fields x y z vx vy id as ``pedestrians_cloud``.
 
 Metrics (core/socnav.py's SocNavMeter) per robot: one sample per published frame of
@@ -55,7 +55,9 @@ from diagnostic_msgs.msg import DiagnosticArray
 
 from ..core import fleet as cf
 from ..core.robot import Robot
-from ..core.sensors import LaserScanner, PeopleDetector, sensor_pose
+from ..core.laser import LaserScanner
+from ..core.people import PeopleDetector
+from ..core.sensors import sensor_pose
 from ..core.socnav import RobotForce, SocNavMeter, SocNavSample
 from . import cdr
 from . import robot_msgs as rm

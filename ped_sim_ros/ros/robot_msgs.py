@@ -3,7 +3,7 @@
 * ``odometry``: nav_msgs/Odometry of a built-in robot: pose in ``odom_frame`` (which
   coincides with the sim frame: perfect odometry, see ros/fleet.py), twist in
   ``base_frame`` (REP 105), covariances zero (exact);
-* ``laser_scan``: sensor_msgs/LaserScan from core.sensors.LaserScanner's ranges
+* ``laser_scan``: sensor_msgs/LaserScan from core.laser.LaserScanner's ranges
   (REP 117: +inf no return, -inf too close, never NaN);
 * ``people``: the ``<robot>/people`` PointCloud2 in the sensor frame, with
   ros/cdr.py's encoder (fields x y z vx vy id as the crowd's cloud);
@@ -64,7 +64,7 @@ def odometry(ns: int, odom_frame: str, base_frame: str, pose, body_twist) -> Odo
 
 
 def laser_scan(ns: int, frame: str, spec, ranges: np.ndarray) -> LaserScan:
-    """LaserScan of ``ranges`` (n,) measured with core.sensors.LaserSpec ``spec``; the
+    """LaserScan of ``ranges`` (n,) measured with core.laser.LaserSpec ``spec``; the
     scan is instantaneous (time_increment 0), scan_time = 1/rate."""
     r = np.asarray(ranges, np.float32)
     if np.isnan(r).any():
@@ -83,7 +83,7 @@ def laser_scan(ns: int, frame: str, spec, ranges: np.ndarray) -> LaserScan:
 
 
 def people(ns: int, frame: str, seen, ids: np.ndarray) -> bytes:
-    """The ``<robot>/people`` cloud (CDR bytes) of a core.sensors.Seen: positions and
+    """The ``<robot>/people`` cloud (CDR bytes) of a core.people.Seen: positions and
     velocities in the sensor frame, the walkers' ids."""
     return cdr.pointcloud2((ns // 1_000_000_000, ns % 1_000_000_000), frame, seen.xy,
                            seen.vxy, np.asarray(ids, np.int64))
