@@ -22,7 +22,7 @@ it subtends as seen from the sensor (core/sensors.py, "Cost").
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
@@ -30,6 +30,7 @@ from numba import njit
 from .sensors import (TWO_PI, as_rows, as_segments, check_field, check_pose, circle_arc,
                       point_segment_distance, ray_circle, ray_segment, row_count,
                       segment_arc)
+from .spec import from_fields
 
 _NO_ROWS = np.zeros((0, 2))
 
@@ -158,12 +159,7 @@ class LaserSpec:
 
     @classmethod
     def from_dict(cls, d: dict, owner: str = "laser") -> "LaserSpec":
-        known = {f.name for f in fields(cls)}
-        unknown = set(d) - known
-        if unknown:
-            raise ValueError(f"{owner}: unknown field(s) {', '.join(sorted(unknown))}; "
-                             f"known: {', '.join(sorted(known))}")
-        return cls(**d)
+        return from_fields(cls, d, owner)
 
 
 class LaserScanner:

@@ -31,13 +31,14 @@ A node drives it in a few lines per frame::
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
 
 from .params import check_range
 from .space import nearest_on_segment, segments_cross
+from .spec import from_fields
 
 MODELS = ("diff_drive", "holonomic")
 
@@ -83,12 +84,7 @@ class RobotSpec:
 
     @classmethod
     def from_dict(cls, d: dict) -> "RobotSpec":
-        known = {f.name for f in fields(cls)}
-        unknown = set(d) - known
-        if unknown:
-            raise ValueError(f"robot {d.get('name', '?')}: unknown field(s) "
-                             f"{', '.join(sorted(unknown))}; known: {', '.join(sorted(known))}")
-        return cls(**d)
+        return from_fields(cls, d, f"robot {d.get('name', '?')}")
 
 
 # --------------------------------------------------------------------------- geometry

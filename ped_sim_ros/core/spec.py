@@ -11,6 +11,7 @@ the file and the field path (``scenario.ScenarioError``, ``maps.MapError``).
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 
@@ -48,6 +49,17 @@ class SpecError(ValueError):
         self.got = got
         head = f"{field}: " if field else ""
         super().__init__(f"{head}{expected}, got {got}")
+
+
+def from_fields(cls, d: dict, owner: str):
+    """``cls(**d)`` for a dataclass ``cls``; a key of ``d`` that is not one of its fields
+    is a ValueError ``owner: unknown field(s) ...; known: ...``."""
+    known = {f.name for f in dataclasses.fields(cls)}
+    unknown = set(d) - known
+    if unknown:
+        raise ValueError(f"{owner}: unknown field(s) {', '.join(sorted(unknown))}; "
+                         f"known: {', '.join(sorted(known))}")
+    return cls(**d)
 
 
 def show_number(x: float) -> str:
