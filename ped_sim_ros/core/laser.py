@@ -28,8 +28,8 @@ import numpy as np
 from numba import njit
 
 from .sensors import (TWO_PI, as_rows, as_segments, check_field, check_pose, circle_arc,
-                      point_segment_distance, ray_circle, ray_segment, row_count,
-                      segment_arc)
+                      ray_circle, ray_segment, row_count, segment_arc)
+from .space import point_segment_distance
 from .spec import from_fields
 
 _NO_ROWS = np.zeros((0, 2))

@@ -22,8 +22,8 @@ import numpy as np
 from numba import njit
 
 from .sensors import (TWO_PI, as_rows, as_segments, check_field, check_pose, circle_arc,
-                      point_segment_distance, row_count, segment_arc, wrap_2pi)
-from .space import segments_cross
+                      row_count, segment_arc, wrap_2pi)
+from .space import point_segment_distance, segments_cross
 
 
 @njit(cache=True)

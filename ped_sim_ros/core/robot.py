@@ -37,7 +37,7 @@ import numpy as np
 from numba import njit
 
 from .params import check_range
-from .space import nearest_on_segment, segments_cross
+from .space import point_segment_distance, segments_cross
 from .spec import from_fields
 
 MODELS = ("diff_drive", "holonomic")
@@ -89,18 +89,14 @@ class RobotSpec:
 
 # --------------------------------------------------------------------------- geometry
 @njit(cache=True)
-def _point_seg(px, py, ax, ay, bx, by):
-    qx, qy = nearest_on_segment(px, py, ax, ay, bx, by)
-    return math.sqrt((px - qx) ** 2 + (py - qy) ** 2)
-
-
-@njit(cache=True)
 def _seg_seg(px, py, qx, qy, ax, ay, bx, by):
     """Distance between segments p-q and a-b (0 if they cross)."""
     if segments_cross(px, py, qx, qy, ax, ay, bx, by):
         return 0.0
-    return min(min(_point_seg(px, py, ax, ay, bx, by), _point_seg(qx, qy, ax, ay, bx, by)),
-               min(_point_seg(ax, ay, px, py, qx, qy), _point_seg(bx, by, px, py, qx, qy)))
+    return min(min(point_segment_distance(px, py, ax, ay, bx, by),
+                   point_segment_distance(qx, qy, ax, ay, bx, by)),
+               min(point_segment_distance(ax, ay, px, py, qx, qy),
+                   point_segment_distance(bx, by, px, py, qx, qy)))
 
 
 @njit(cache=True)
@@ -109,7 +105,7 @@ def segments_near(px, py, reach, segs):
     out = np.empty(segs.shape[0], np.int64)
     k = 0
     for s in range(segs.shape[0]):
-        if _point_seg(px, py, segs[s, 0], segs[s, 1], segs[s, 2], segs[s, 3]) <= reach:
+        if point_segment_distance(px, py, segs[s, 0], segs[s, 1], segs[s, 2], segs[s, 3]) <= reach:
             out[k] = s
             k += 1
     return out[:k]
@@ -130,7 +126,7 @@ def path_clearance(px, py, qx, qy, segs, idx):
 def point_clearance(px, py, segs, idx):
     best = np.inf
     for s in idx:
-        d = _point_seg(px, py, segs[s, 0], segs[s, 1], segs[s, 2], segs[s, 3])
+        d = point_segment_distance(px, py, segs[s, 0], segs[s, 1], segs[s, 2], segs[s, 3])
         if d < best:
             best = d
     return best

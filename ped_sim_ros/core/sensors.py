@@ -22,7 +22,6 @@ import numpy as np
 from numba import njit
 
 from .params import check_range
-from .space import nearest_on_segment
 
 TWO_PI = 2.0 * math.pi
 
@@ -79,12 +78,6 @@ def ray_segment(ox, oy, dx, dy, ax, ay, bx, by):
     if t >= 0.0 and -1e-12 <= u <= 1.0 + 1e-12:
         return t
     return np.inf
-
-
-@njit(cache=True)
-def point_segment_distance(px, py, ax, ay, bx, by):
-    qx, qy = nearest_on_segment(px, py, ax, ay, bx, by)
-    return math.sqrt((px - qx) ** 2 + (py - qy) ** 2)
 
 
 @njit(cache=True)
