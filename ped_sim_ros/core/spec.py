@@ -1,8 +1,9 @@
 """Errors and parsing shared by every reader of a specification.
 
-Scenario files (``scenario.load``), Nav2 map files (``maps``), areas
-(``geometry.Area``) and the ROS requests (``ros.services``) read their numbers, points
-and YAML here, so a value is checked once and its error reads the same everywhere.
+Scenario files (``scenario.load`` and its section readers), Nav2 map files
+(``maps``), areas (``geometry.Area``) and the ROS requests (``ros.services``) read their
+numbers, points and YAML here, so a value is checked once and its error reads the same
+everywhere.
 
 A bad value raises ``SpecError`` (a ValueError) whose text is ``field: expected ...,
 got ...``, the format of ``core.params``; a reader that knows the file prefixes it with
@@ -10,6 +11,7 @@ the file and the field path (``scenario.ScenarioError``, ``maps.MapError``).
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 
@@ -47,6 +49,17 @@ class SpecError(ValueError):
         self.got = got
         head = f"{field}: " if field else ""
         super().__init__(f"{head}{expected}, got {got}")
+
+
+def from_fields(cls, d: dict, owner: str):
+    """``cls(**d)`` for a dataclass ``cls``; a key of ``d`` that is not one of its fields
+    is a ValueError ``owner: unknown field(s) ...; known: ...``."""
+    known = {f.name for f in dataclasses.fields(cls)}
+    unknown = set(d) - known
+    if unknown:
+        raise ValueError(f"{owner}: unknown field(s) {', '.join(sorted(unknown))}; "
+                         f"known: {', '.join(sorted(known))}")
+    return cls(**d)
 
 
 def show_number(x: float) -> str:
