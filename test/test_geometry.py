@@ -1,4 +1,5 @@
-"""core.geometry, core.space, core.maps: areas, wall segments, occupancy grids and Nav2 map files."""
+"""core.geometry, core.space, core.maps, scenario.nav2_map: areas, wall segments, occupancy
+grids and Nav2 map files."""
 from __future__ import annotations
 
 import math
@@ -12,7 +13,8 @@ from hypothesis import strategies as st
 from PIL import Image
 
 from ped_sim_ros.core.geometry import Area, point_in_polygon, polygon_segments, polyline_segments
-from ped_sim_ros.core.maps import MapError, OccupancyMap, image_to_occupancy, load_nav2_map, save_nav2_map
+from ped_sim_ros.core.maps import MapError, OccupancyMap
+from ped_sim_ros.scenario.nav2_map import image_to_occupancy, load_nav2_map, save_nav2_map
 from ped_sim_ros.core.space import nearest_on_segments, segments_intersect
 from ped_sim_ros.core.spec import SpecError
 from ped_sim_ros.scenario import bundled

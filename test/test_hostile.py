@@ -246,11 +246,11 @@ def _huge_map(d: Path) -> Path:
 
 
 def test_nav2_map_reader_is_bounded_itself(tmp_path, monkeypatch):
-    """core.maps.load_nav2_map (what the node's map_file and every map user call, not
-    only the scenario loader) reads its YAML with the budgets and sizes its image from
+    """scenario.nav2_map.load_nav2_map (what the node's map_file and every map user
+    call, not only the scenario loader) reads its YAML with the budgets and sizes its image from
     the header before decoding: an alias bomb, a huge image and an oversized YAML are
     refused naming the file and the bound."""
-    from ped_sim_ros.core import maps
+    from ped_sim_ros.scenario import nav2_map as maps
     (tmp_path / "bomb.yaml").write_text("image: m.pgm\n" + MAP_KEYS + _laughs(12))
     with pytest.raises(maps.MapError, match=r"bomb\.yaml: line \d+: expected at most "
                                             r"10000 nodes expanded through aliases"):

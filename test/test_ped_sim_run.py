@@ -143,7 +143,7 @@ def test_a_map_scenarios_recording_holds_its_nav2_map_once(tmp_path):
     from nav_msgs.msg import OccupancyGrid
     from rclpy.serialization import deserialize_message
 
-    from ped_sim_ros.core.maps import load_nav2_map
+    from ped_sim_ros.scenario.nav2_map import load_nav2_map
     from ped_sim_ros.ros import mcap as ros_mcap
     from ped_sim_ros.scenario import bundled
     rec = tmp_path / "room.mcap"

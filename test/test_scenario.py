@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from ped_sim_ros.core.geometry import Area
-from ped_sim_ros.core.maps import OccupancyMap, save_nav2_map
+from ped_sim_ros.core.maps import OccupancyMap
+from ped_sim_ros.scenario.nav2_map import save_nav2_map
 from ped_sim_ros.core.space import segments_intersect
 from ped_sim_ros.scenario import (
     ScenarioError, bundled, list_bundled, load_scenario, parse_yaml, scenario_from_dict, summary,

@@ -20,7 +20,8 @@ import numpy as np
 from rclpy.parameter import Parameter
 
 from ..core.geometry import polyline_segments
-from ..core.maps import OccupancyMap, load_nav2_map
+from ..core.maps import OccupancyMap
+from ..scenario.nav2_map import load_nav2_map
 from ..core.params import TrailParams
 from ..core.sim import WorldPlan
 from ..core.trail import TrailField

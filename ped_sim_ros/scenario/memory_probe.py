@@ -68,7 +68,8 @@ def _trail(side: float, res: float, coupling: str) -> str:
 def _map(n: int) -> str:
     return f"""
 import tempfile, pathlib
-from ped_sim_ros.core.maps import OccupancyMap, save_nav2_map
+from ped_sim_ros.core.maps import OccupancyMap
+from ped_sim_ros.scenario.nav2_map import save_nav2_map
 rng = np.random.default_rng(1)
 data = np.where(rng.random(({n}, {n})) < 0.02, 100, 0).astype(np.int8)
 d = pathlib.Path(tempfile.mkdtemp())

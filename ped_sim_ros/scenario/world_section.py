@@ -15,7 +15,8 @@ from pathlib import Path
 import numpy as np
 
 from ped_sim_ros.core.geometry import Area, point_in_polygon, polyline_segments
-from ped_sim_ros.core.maps import MapError, load_nav2_map
+from ped_sim_ros.core.maps import MapError
+from ped_sim_ros.scenario.nav2_map import load_nav2_map
 from ped_sim_ros.core.space import nearest_on_segments
 from ped_sim_ros.core.spec import SpecError, kind_of, parse_numbers, parse_points, show
 from ped_sim_ros.scenario import limits
