@@ -55,6 +55,8 @@ def _best_ms(fn, calls: int, repeats: int = 5) -> float:
 
 
 def bench_sensors(n: int = 10_000, ranges=(10.0, 30.0), calls: int = 40) -> list[dict]:
+    # the message half needs the ROS message packages; the core half of the bench
+    # (and `ped-sim bench --only core`) must run without them
     from ped_sim_ros.ros import cdr
     from ped_sim_ros.ros import robot_msgs as rm
     segs, pos, vel, pose = bench_world(n, 0.5, seed=0)

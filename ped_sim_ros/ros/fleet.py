@@ -59,6 +59,7 @@ from ..core.laser import LaserScanner
 from ..core.people import PeopleDetector
 from ..core.sensors import sensor_pose
 from ..core.socnav import RobotForce, SocNavMeter, SocNavSample
+from ..scenario import safe_yaml
 from . import cdr
 from . import robot_msgs as rm
 
@@ -84,7 +85,7 @@ def parse_items(strings, what: str) -> list:
         except ValueError:
             pass
         try:
-            out.append(yaml.safe_load(text))
+            out.append(safe_yaml.load(text))    # the scenario files' budgets (aliases...)
         except yaml.YAMLError as e:
             raise ValueError(f"{what}[{i}]: expected a JSON or YAML mapping, got unparsable "
                              f"text {text[:80]!r} ({str(e).splitlines()[0]})") from None

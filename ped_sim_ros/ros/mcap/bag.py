@@ -11,7 +11,8 @@
   (``DIR/DIR_0.mcap``, rosbag2's naming).
 - :func:`write_bag_metadata`: ``metadata.yaml`` (rosbag2 metadata version 9, the
   Jazzy format) of a finished recording, from what is actually in the file
-  (:func:`.info.read_info`: CRC-checked counts, not the writer's intentions).
+  (given :func:`.info.read_info`'s result: CRC-checked counts, not the writer's
+  intentions).
 
 Compression: our chunks are compressed inside the MCAP file (as rosbag2's
 ``zstd_fast`` storage preset does), so rosbag2's own file/message compression fields
@@ -130,12 +131,11 @@ def bag_metadata(info: dict, file_name: str, ros_distro: str = "jazzy") -> dict:
     }}
 
 
-def write_bag_metadata(mcap_path: str | os.PathLike) -> str:
+def write_bag_metadata(mcap_path: str | os.PathLike, info: dict) -> str:
     """Write ``metadata.yaml`` beside the finished recording ``mcap_path`` (its
-    directory is the bag); returns the metadata file's path."""
-    from .info import read_info
+    directory is the bag), from ``info`` (:func:`.info.read_info` of that file); returns
+    the metadata file's path."""
     mcap_path = os.fspath(mcap_path)
-    info = read_info(mcap_path)
     text = yaml.safe_dump(bag_metadata(info, os.path.basename(mcap_path)),
                           sort_keys=False, default_flow_style=False)
     out = os.path.join(os.path.dirname(os.path.abspath(mcap_path)), METADATA)

@@ -84,6 +84,7 @@ from ped_sim_ros import __version__
 from .bag import bag_layout, write_bag_metadata
 from .errors import McapError, McapWriteError
 from .format import MAGIC, MESSAGE_ENCODING, NS, PROFILE, SCHEMA_ENCODING
+from .info import read_info
 from .qos import qos_profiles_yaml
 from .types import (absolute_topic, canonical_type_name, message_definition, type_hash,
                     type_name_of)
@@ -415,7 +416,7 @@ class McapWriter:
         if self._thread is not None and self._thread is not threading.current_thread():
             self._thread.join(timeout=5.0)
         if self.bag_dir is not None and self._error is None:
-            write_bag_metadata(self.path)
+            write_bag_metadata(self.path, read_info(self.path))
 
     def __enter__(self) -> "McapWriter":
         return self
