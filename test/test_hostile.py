@@ -35,7 +35,7 @@ import pytest
 
 from ped_sim_ros.cli import main as cli
 from ped_sim_ros.core.render import show
-from ped_sim_ros.scenario import ScenarioError, limits, load_scenario, parse_yaml
+from ped_sim_ros.scenario import ScenarioError, limits, load_scenario, nav2_map, parse_yaml
 from ped_sim_ros.scenario import scenario_from_dict
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -228,7 +228,7 @@ def test_map_refused_from_the_header_before_decoding(tmp_path, monkeypatch):
     with pytest.raises(ScenarioError, match=r"world\.map: .*at most 100000000 cells.*"
                                             r"16000 x 16000"):
         load_scenario(tmp_path / "s.yaml")
-    assert limits.image_size(tmp_path / "m.pgm") == (16000, 16000)
+    assert nav2_map.image_size(tmp_path / "m.pgm") == (16000, 16000)
 
 
 MAP_KEYS = "resolution: 0.05\norigin: [0, 0, 0]\nnegate: 0\noccupied_thresh: 0.65\n" \

@@ -30,6 +30,8 @@ import math
 import os
 import re
 
+from ped_sim_ros.scenario.lattice_section import lattice_params
+
 # ----------------------------------------------------------------------- files, YAML
 #: Bytes of a scenario or map YAML file: the largest bundled scenario is 4 KB, a
 #: 1,000-flow file ~60 KB. PyYAML (pure Python) loads 50-200 KB per second here.
@@ -275,87 +277,6 @@ def check_lattice(params, field: str = "lattice") -> None:
                          f"{params.n_walkers}) = {work:.3g}")
 
 
-# ----------------------------------------------------------------------- map images
-def image_size(path) -> tuple[int, int]:
-    """(width, height) of a map image from its header alone (PGM/PPM: the text header;
-    PNG: the IHDR chunk; other formats: Pillow's lazy open, which reads the header)."""
-    with open(path, "rb") as f:
-        head = f.read(4096)
-    if head[:2] in (b"P2", b"P3", b"P5", b"P6"):
-        text = re.sub(rb"#[^\n\r]*", b" ", head[2:])
-        fields = text.split()
-        if len(fields) < 2 or not fields[0].isdigit() or not fields[1].isdigit():
-            raise LimitError("", "expected a PGM/PPM header with width and height",
-                             repr(head[:20]))
-        return int(fields[0]), int(fields[1])
-    if head[:8] == b"\x89PNG\r\n\x1a\n" and head[12:16] == b"IHDR":
-        return int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
-    import warnings
-
-    from PIL import Image
-    Image.MAX_IMAGE_PIXELS = None  # we bound the size ourselves, below
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        with Image.open(path) as im:
-            return im.size
-
-
-def check_map_file(yaml_path, field: str = "world.map") -> tuple[int, int, float]:
-    """Before a Nav2 map is decoded: its YAML (size, nesting, aliases) and its image's
-    cell count from the header, and the extent it gives the world. Returns (width,
-    height, resolution) when it could read them; malformed maps are left to the map
-    loader's own messages."""
-    from pathlib import Path
-
-    from ped_sim_ros.scenario import safe_yaml
-    yaml_path = Path(yaml_path)
-    size = yaml_path.stat().st_size
-    at_most(field, size, MAX_FILE_BYTES, "bytes of map YAML", "")
-    try:
-        doc = safe_yaml.load(yaml_path.read_text(encoding="utf-8"))
-    except safe_yaml.YamlLimitError as e:
-        raise LimitError(field, f"map file {yaml_path}: line {e.line}: "
-                         + e.message.split(", got ")[0], e.message.split(", got ")[-1]) from None
-    except Exception:  # unreadable or invalid YAML: the map loader says what is wrong
-        return None
-    if not isinstance(doc, dict) or not isinstance(doc.get("image"), str):
-        return None
-    img = Path(doc["image"])
-    img = img if img.is_absolute() else yaml_path.parent / img
-    if not img.is_file():
-        return None
-    try:
-        w, h = image_size(img)
-    except Exception:  # not an image we can size: the loader refuses it with its reason
-        return None
-    if w * h > MAX_MAP_CELLS:
-        raise LimitError(field, f"expected a map image of at most {fmt(MAX_MAP_CELLS)} cells "
-                         f"(the ROS node's SetMap limit)", f"{w} x {h} = {w * h:.3g} cells "
-                         f"in {img.name} (from its header)")
-    res = doc.get("resolution")
-    if isinstance(res, (int, float)) and not isinstance(res, bool) and math.isfinite(res):
-        if res <= 0:
-            return None  # the map loader's message: "expected a number > 0"
-        if res < MIN_MAP_RESOLUTION:
-            raise LimitError(field, f"expected a map resolution >= {MIN_MAP_RESOLUTION} m",
-                             f"{res!r} in {yaml_path.name}")
-        area = w * h * float(res) ** 2
-        if area > MAX_WORLD_AREA:
-            raise LimitError(field, f"expected a map extent of at most {fmt(MAX_WORLD_AREA)} "
-                             f"m^2 (the ROS node's world limit)", f"{w} x {h} cells at "
-                             f"{res!r} m = {area:.3g} m^2")
-        origin = doc.get("origin")
-        if isinstance(origin, list) and len(origin) >= 2:
-            try:
-                check_coords(f"{field} origin", [origin[0], origin[1],
-                                                 origin[0] + w * res, origin[1] + h * res])
-            except (TypeError, ValueError) as e:
-                if isinstance(e, LimitError):
-                    raise
-        return w, h, float(res)
-    return w, h, math.nan
-
-
 # ----------------------------------------------------------------------- memory
 def memory_budget(value=None) -> int:
     """The budget in bytes: ``value`` (a number of bytes or text such as '4GiB',
@@ -403,8 +324,7 @@ def estimate_memory(scenario, duration: float | None = None, picture: bool = Fal
     ``--headless``)."""
     out = {"base": BASE_BYTES}
     if scenario.model == "active_walker":
-        from ped_sim_ros.studies.nondirected import lattice_params_from_scenario
-        p = lattice_params_from_scenario(_lattice_source(scenario))
+        p = lattice_params(scenario.lattice, default_seed=scenario.seed)
         sites = p.size[0] * p.size[1]
         out["lattice"] = sites * LATTICE_SITE_BYTES + p.n_walkers * LATTICE_WALKER_BYTES
         if picture:
@@ -452,10 +372,6 @@ def _outline_edges(grid) -> int:
                + m[0, :].sum() + m[-1, :].sum() + m[:, 0].sum() + m[:, -1].sum())
 
 
-def _lattice_source(scenario) -> dict:
-    return {"model": scenario.model, "seed": scenario.seed, "lattice": dict(scenario.lattice)}
-
-
 def destinations(flows) -> set:
     """Distinct destinations of flows as the ROS node counts them: (area, goal radius)
     of every goal, and each direction."""
@@ -496,8 +412,7 @@ def check_overrides(scenario, duration=None, seed=None) -> int | None:
     if not (math.isfinite(duration) and duration > 0):
         raise LimitError("--duration", "expected a positive number of seconds", fmt(duration))
     if scenario.model == "active_walker":
-        from ped_sim_ros.studies.nondirected import lattice_params_from_scenario
-        p = lattice_params_from_scenario(_lattice_source(scenario))
+        p = lattice_params(scenario.lattice, default_seed=scenario.seed)
         steps = check_steps("--duration", duration, p.step_time, "lattice step")
         if steps < 1:
             raise LimitError("--duration", f"expected at least one lattice step "

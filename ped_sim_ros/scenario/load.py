@@ -83,6 +83,7 @@ from ped_sim_ros.scenario import limits, safe_yaml
 from ped_sim_ros.scenario.bundled import bundled, list_bundled
 from ped_sim_ros.scenario.checks import Checker, ScenarioError
 from ped_sim_ros.scenario.flows_section import crowd_limits, read_flow
+from ped_sim_ros.scenario.lattice_section import lattice_params
 from ped_sim_ros.scenario.model import Flow, Scenario, World
 from ped_sim_ros.scenario.world_section import read_world
 
@@ -282,11 +283,8 @@ def _lattice(c: Checker, lattice: dict, seed: int) -> None:
     """model active_walker: the lattice section as core.lattice.LatticeParams, and its
     size, walkers and work within the limits (``ped-sim check`` refuses what the run
     would)."""
-    # imported here: studies.nondirected imports this package (a cycle at import time)
-    from ped_sim_ros.studies.nondirected import lattice_params_from_scenario
     try:
-        params = lattice_params_from_scenario({"model": "active_walker", "seed": seed,
-                                               "lattice": dict(lattice)})
+        params = lattice_params(dict(lattice), default_seed=seed)
     except (ValueError, TypeError) as e:
         head, _, rest = str(e).partition(": ")
         raise ScenarioError(c.source, head if rest else "lattice", rest or str(e)) from None

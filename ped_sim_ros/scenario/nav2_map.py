@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +19,88 @@ import yaml
 
 from ped_sim_ros.core.maps import FREE, OCCUPIED, UNKNOWN, MapError, OccupancyMap
 from ped_sim_ros.core.spec import SpecError, Yaml12Loader, is_number, kind_of, parse_numbers, show
-from ped_sim_ros.scenario import limits, safe_yaml
+from ped_sim_ros.scenario import safe_yaml
+from ped_sim_ros.scenario.limits import (MAX_FILE_BYTES, MAX_MAP_CELLS, MAX_WORLD_AREA,
+                                         MIN_MAP_RESOLUTION, LimitError, at_most,
+                                         check_coords, fmt)
+
+
+# --------------------------------------------------------------------------- sizes first
+def image_size(path) -> tuple[int, int]:
+    """(width, height) of a map image from its header alone (PGM/PPM: the text header;
+    PNG: the IHDR chunk; other formats: Pillow's lazy open, which reads the header)."""
+    with open(path, "rb") as f:
+        head = f.read(4096)
+    if head[:2] in (b"P2", b"P3", b"P5", b"P6"):
+        text = re.sub(rb"#[^\n\r]*", b" ", head[2:])
+        fields = text.split()
+        if len(fields) < 2 or not fields[0].isdigit() or not fields[1].isdigit():
+            raise LimitError("", "expected a PGM/PPM header with width and height",
+                             repr(head[:20]))
+        return int(fields[0]), int(fields[1])
+    if head[:8] == b"\x89PNG\r\n\x1a\n" and head[12:16] == b"IHDR":
+        return int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
+    import warnings
+
+    from PIL import Image
+    Image.MAX_IMAGE_PIXELS = None  # we bound the size ourselves, below
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with Image.open(path) as im:
+            return im.size
+
+
+def check_map_file(yaml_path, field: str = "world.map") -> tuple[int, int, float]:
+    """Before a Nav2 map is decoded: its YAML (size, nesting, aliases) and its image's
+    cell count from the header, and the extent it gives the world. Returns (width,
+    height, resolution) when it could read them; malformed maps are left to the map
+    loader's own messages."""
+    yaml_path = Path(yaml_path)
+    size = yaml_path.stat().st_size
+    at_most(field, size, MAX_FILE_BYTES, "bytes of map YAML", "")
+    try:
+        doc = safe_yaml.load(yaml_path.read_text(encoding="utf-8"))
+    except safe_yaml.YamlLimitError as e:
+        raise LimitError(field, f"map file {yaml_path}: line {e.line}: "
+                         + e.message.split(", got ")[0], e.message.split(", got ")[-1]) from None
+    except Exception:  # unreadable or invalid YAML: the map loader says what is wrong
+        return None
+    if not isinstance(doc, dict) or not isinstance(doc.get("image"), str):
+        return None
+    img = Path(doc["image"])
+    img = img if img.is_absolute() else yaml_path.parent / img
+    if not img.is_file():
+        return None
+    try:
+        w, h = image_size(img)
+    except Exception:  # not an image we can size: the loader refuses it with its reason
+        return None
+    if w * h > MAX_MAP_CELLS:
+        raise LimitError(field, f"expected a map image of at most {fmt(MAX_MAP_CELLS)} cells "
+                         f"(the ROS node's SetMap limit)", f"{w} x {h} = {w * h:.3g} cells "
+                         f"in {img.name} (from its header)")
+    res = doc.get("resolution")
+    if isinstance(res, (int, float)) and not isinstance(res, bool) and math.isfinite(res):
+        if res <= 0:
+            return None  # the map loader's message: "expected a number > 0"
+        if res < MIN_MAP_RESOLUTION:
+            raise LimitError(field, f"expected a map resolution >= {MIN_MAP_RESOLUTION} m",
+                             f"{res!r} in {yaml_path.name}")
+        area = w * h * float(res) ** 2
+        if area > MAX_WORLD_AREA:
+            raise LimitError(field, f"expected a map extent of at most {fmt(MAX_WORLD_AREA)} "
+                             f"m^2 (the ROS node's world limit)", f"{w} x {h} cells at "
+                             f"{res!r} m = {area:.3g} m^2")
+        origin = doc.get("origin")
+        if isinstance(origin, list) and len(origin) >= 2:
+            try:
+                check_coords(f"{field} origin", [origin[0], origin[1],
+                                                 origin[0] + w * res, origin[1] + h * res])
+            except (TypeError, ValueError) as e:
+                if isinstance(e, LimitError):
+                    raise
+        return w, h, float(res)
+    return w, h, math.nan
 
 
 # --------------------------------------------------------------------------- images
@@ -199,9 +281,9 @@ def load_nav2_map(yaml_path) -> OccupancyMap:
         raise MapError(yaml_path, "", "expected an existing Nav2 map YAML file",
                        "no such file")
     size = yaml_path.stat().st_size
-    if size > limits.MAX_FILE_BYTES:
+    if size > MAX_FILE_BYTES:
         raise MapError(yaml_path, "", f"expected a map YAML of at most "
-                       f"{limits.MAX_FILE_BYTES} bytes", f"{size} bytes")
+                       f"{MAX_FILE_BYTES} bytes", f"{size} bytes")
     try:
         doc = safe_yaml.load(yaml_path.read_text(), base=Yaml12Loader)
     except safe_yaml.YamlLimitError as e:
@@ -266,12 +348,12 @@ def load_nav2_map(yaml_path) -> OccupancyMap:
         raise MapError(yaml_path, "image", "expected an existing image file",
                        f"{show(image)} (no such file {img_path})")
     try:   # the cells from the header, before anything is decoded
-        w, h = limits.image_size(img_path)
+        w, h = image_size(img_path)
     except Exception:  # noqa: BLE001 - not an image we can size: the decoder says why
         w = h = 0
-    if w * h > limits.MAX_MAP_CELLS:
+    if w * h > MAX_MAP_CELLS:
         raise MapError(yaml_path, "image", f"expected a map image of at most "
-                       f"{limits.fmt(limits.MAX_MAP_CELLS)} cells", f"{w} x {h} = "
+                       f"{fmt(MAX_MAP_CELLS)} cells", f"{w} x {h} = "
                        f"{w * h:.3g} cells in {img_path.name} (from its header)")
     try:
         gray, alpha = read_map_image(img_path)

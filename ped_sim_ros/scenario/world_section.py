@@ -16,7 +16,7 @@ import numpy as np
 
 from ped_sim_ros.core.geometry import Area, point_in_polygon, polyline_segments
 from ped_sim_ros.core.maps import MapError
-from ped_sim_ros.scenario.nav2_map import load_nav2_map
+from ped_sim_ros.scenario.nav2_map import check_map_file, load_nav2_map
 from ped_sim_ros.core.space import nearest_on_segments
 from ped_sim_ros.core.spec import SpecError, kind_of, parse_numbers, parse_points, show
 from ped_sim_ros.scenario import limits
@@ -40,7 +40,7 @@ def read_world(c: Checker, raw, base_dir: Path) -> World:
         if not mp.is_file():
             c.fail("world.map", "expected an existing Nav2 map YAML file (relative to the "
                    "scenario file)", f"{map_file!r} (no such file {mp})")
-        c.bounded(limits.check_map_file, mp)
+        c.bounded(check_map_file, mp)
         try:
             grid = load_nav2_map(mp)
         except MapError as e:

@@ -23,6 +23,7 @@ import numpy as np
 from ped_sim_ros.core.lattice import (LatticeModel, LatticeParams, d_crit_theory,
                                       trail_statistics)
 from ped_sim_ros.scenario import Scenario, ScenarioError, bundled, load_scenario
+from ped_sim_ros.scenario.lattice_section import lattice_params
 from ped_sim_ros.studies.executor import Executor, opened
 from ped_sim_ros.studies.figures import draw_lattice, new_figure, shrink_png
 
@@ -66,25 +67,8 @@ def lattice_params_from_scenario(scenario, seed: int | None = None,
     if model != MODEL_NAME:
         raise ValueError(f"model: expected {MODEL_NAME!r} for a lattice scenario, got "
                          f"{model!r}")
-    lat = sc.get("lattice")
-    if lat is None:
-        lat = {}
-    if not isinstance(lat, dict):
-        raise ValueError(f"lattice: expected a mapping of LatticeParams fields, got {lat!r}")
-    lat = dict(lat)
-    if "seed" not in lat and sc.get("seed") is not None:
-        lat["seed"] = sc["seed"]
-    if seed is not None:
-        lat["seed"] = seed
-    if steps is not None:
-        lat["steps"] = steps
-    try:
-        return LatticeParams.from_dict(lat)
-    except (ValueError, TypeError) as exc:
-        msg = str(exc)
-        if msg.startswith("unknown parameter"):
-            raise ValueError(f"lattice: {msg}") from None
-        raise ValueError(f"lattice.{msg}") from None
+    return lattice_params(sc.get("lattice"), default_seed=sc.get("seed"), seed=seed,
+                          steps=steps)
 
 
 def plot_sweep(results: dict, path) -> str:
