@@ -92,6 +92,9 @@ def test_view_weight():
 
 # ------------------------------------------------------------------ dynamics
 def _open_sim(**kw):
+    """An open world; no fluctuations unless asked (these tests check the deterministic
+    integrator)."""
+    kw.setdefault("noise", 0.0)
     return Simulation((-50, -50, 50, 50), params=SocialForceParams(**kw), seed=3)
 
 
@@ -143,7 +146,7 @@ def test_integration_step_default_is_stable():
     ends = []
     for dt in (0.01, 0.05):
         sim = Simulation((0, 0, 30, 2), walls=[[[0, 0], [30, 0]], [[0, 2], [30, 2]]],
-                         params=SocialForceParams(dt=dt, step_time=0.4), seed=1)
+                         params=SocialForceParams(dt=dt, step_time=0.4, noise=0.0), seed=1)
         de, dw = sim.add_destination(direction=(1, 0)), sim.add_destination(direction=(-1, 0))
         sim.add_walkers([[5, 1.0]], sim.add_route([de]), v0=1.3)
         sim.add_walkers([[15, 1.05]], sim.add_route([dw]), v0=1.3)
@@ -377,12 +380,16 @@ def test_params_reject_bad_values_with_reason():
         SocialForceParams().replace(taux=1)
 
 
-def test_defaults_are_the_hm95_preset_and_presets_differ_from_it_as_documented():
-    """params.PRESETS is the one source of the named sets; the defaults are [HM95]."""
-    assert SocialForceParams() == SocialForceParams.preset("hm95")
-    assert SocialForceParams.preset("hm95_step04") == SocialForceParams(step_time=0.4)
-    assert SocialForceParams.preset("calibrated", tau=0.6) == SocialForceParams(
-        step_time=0.8, V0=2.5, c=0.3, R=0.1, tau=0.6)
+def test_presets_differ_from_hm95_as_documented():
+    """params.PRESETS is the one source of the named sets; each names every field in
+    which a set could differ from the defaults (HM95's keys)."""
+    hm95 = SocialForceParams.preset("hm95")
+    assert (hm95.step_time, hm95.V0, hm95.ellipse_axis, hm95.noise) == (2.0, 2.1,
+                                                                        "desired", 0.0)
+    assert SocialForceParams.preset("hm95_step04") == hm95.replace(
+        step_time=0.4, ellipse_axis="velocity")
+    assert SocialForceParams.preset("calibrated", tau=0.6) == hm95.replace(
+        step_time=0.8, V0=2.5, c=0.3, R=0.1, tau=0.6, ellipse_axis="velocity")
     assert all(set(HM95) <= set(s) for s in PRESETS.values())
 
 

@@ -3,12 +3,31 @@
 ``BorderField``
     Every border is a set of straight segments: wall polylines, obstacle polygons, and
     the outline of the occupied cells of a Nav2 map (merged runs of cell edges,
-    ``grid_outline_segments``). Each connected piece of border is one *border object*;
-    following [HMS94] Eq4 ("the piece of the border that is nearest") each object repels
-    from its nearest point only, and the objects' forces add ([HM95] sums over borders
-    B; the force itself is ``forces.border_force``). A bucket grid lists, per cell, the
-    segments within reach, sorted by object, so a walker looks at a handful of segments.
-    The same lists guard the integrator: a step that would cross a segment is cancelled
+    ``grid_outline_segments``). [HMS94] Eq4 lets a border repel from "the piece of the
+    border that is nearest"; [HM95] sums such forces over the borders B. Which points
+    count is decided per segment, by geometry alone, so the force does not depend on how
+    an outline was split into walls, polylines or polygons (``border_points``):
+
+    * a segment whose nearest point to the walker lies inside it counts (a wall the
+      walker stands in front of);
+    * a segment whose nearest point is one of its ends, V, counts only if no other
+      segment touching V (sharing the vertex, or with V on it: a T-junction) is nearer
+      to the walker; among segments equally near (all of them nearest at V) the one
+      with the lowest index counts, so a vertex counts once.
+
+    Consequences: a straight wall split anywhere gives the force of the unsplit wall
+    (to rounding), walls that touch nothing the force of the per-object rule used
+    before (bit for bit: one nearest point each); in a room corner both walls push (inside a
+    right-angled corner a walker at (0.3, 0.3) m gets (11.2, 11.2) m/s^2 whether the
+    room is one polyline or two walls); outside a convex corner (a pillar) the corner
+    pushes once, from the vertex, and the force is continuous around it. At an inner
+    corner wider than 90 degrees the two walls both push only inside the wedge between
+    their normals at the vertex, so the force steps at the wedge's edges (by the far
+    wall's U(d); docs/physics.md, "Borders").
+
+    A bucket grid lists, per cell, the segments within reach, and a second list holds,
+    per segment end, the segments touching it (within ``TOUCH`` m). The same buckets
+    guard the integrator: a step that would cross a segment is cancelled
     (``guard_crossings``), so walkers never pass through walls, whatever the pressure.
 
 The kernels take the field as the tuple ``BorderField.arrays()``.
@@ -21,6 +40,10 @@ import numpy as np
 from numba import njit
 
 from .space import cell_index, floor_cell, point_segment_distance, segments_cross
+
+#: A segment end closer than this (m) to another segment touches it: a shared vertex or
+#: a T-junction (``border_points``). Far below any drawn gap, above map rounding.
+TOUCH = 1e-6
 
 
 # --------------------------------------------------------------------------- buckets
@@ -67,6 +90,89 @@ def _build_buckets(segs, seg_obj, x0, y0, cell, nx, ny, reach):
     return counts, out
 
 
+@njit(cache=True)
+def _build_touches(segs, start, items, x0, y0, cell, nx, ny):
+    """CSR lists, per segment end (index 2 s + e, e = 0 start, 1 end), of the other
+    segments within ``TOUCH`` of that end; the candidates are the bucket's segments."""
+    m = segs.shape[0]
+    counts = np.zeros(2 * m + 1, np.int64)
+    out = np.empty(0, np.int64)
+    for p in range(2):
+        if p == 1:
+            for k in range(2 * m):
+                counts[k + 1] += counts[k]
+            out = np.empty(counts[2 * m], np.int64)
+            fill = counts[:-1].copy()
+        for s in range(m):
+            for e in range(2):
+                ex = segs[s, 2 * e]
+                ey = segs[s, 2 * e + 1]
+                k = cell_index(ex, ey, x0, y0, cell, nx, ny)
+                for jj in range(start[k], start[k + 1]):
+                    o = items[jj]
+                    if o == s:
+                        continue
+                    if point_segment_distance(ex, ey, segs[o, 0], segs[o, 1], segs[o, 2],
+                                              segs[o, 3]) <= TOUCH:
+                        if p == 0:
+                            counts[2 * s + e + 1] += 1
+                        else:
+                            out[fill[2 * s + e]] = o
+                            fill[2 * s + e] += 1
+    return counts, out
+
+
+@njit(cache=True)
+def nearest_with_end(px, py, x0, y0, x1, y1):
+    """(qx, qy, end): the nearest point of the segment as ``space.nearest_on_segment``
+    computes it, and which end it is (0 start, 1 end, -1 inside the segment)."""
+    ux = x1 - x0
+    uy = y1 - y0
+    l2 = ux * ux + uy * uy
+    t = 0.0
+    if l2 > 0.0:
+        t = ((px - x0) * ux + (py - y0) * uy) / l2
+        t = min(max(t, 0.0), 1.0)
+    end = 0 if t <= 0.0 else (1 if t >= 1.0 else -1)
+    return x0 + t * ux, y0 + t * uy, end
+
+
+@njit(cache=True)
+def end_is_covered(px, py, s, end, d, segs, tstart, titems):
+    """True if the end ``end`` of segment s, at distance d from (px, py), is left to a
+    segment touching it: one nearer to the walker, or equally near with a lower index
+    (the rule of the module docstring)."""
+    for jj in range(tstart[2 * s + end], tstart[2 * s + end + 1]):
+        o = titems[jj]
+        do = point_segment_distance(px, py, segs[o, 0], segs[o, 1], segs[o, 2], segs[o, 3])
+        if do < d or (do == d and o < s):
+            return True
+    return False
+
+
+@njit(cache=True)
+def border_points(px, py, k, borders, cutoff, out):
+    """The border points that repel a walker at (px, py) in bucket k (module docstring):
+    rows (dx, dy) = walker - point written to ``out``; returns how many."""
+    segs, _, bstart, bitems, _, _, _, _, _, tstart, titems = borders
+    m = 0
+    for jj in range(bstart[k], bstart[k + 1]):
+        s = bitems[jj]
+        qx, qy, end = nearest_with_end(px, py, segs[s, 0], segs[s, 1], segs[s, 2],
+                                       segs[s, 3])
+        dx = px - qx
+        dy = py - qy
+        d = math.sqrt(dx * dx + dy * dy)
+        if d > cutoff:
+            continue
+        if end >= 0 and end_is_covered(px, py, s, end, d, segs, tstart, titems):
+            continue
+        out[m, 0] = dx
+        out[m, 1] = dy
+        m += 1
+    return m
+
+
 class BorderField:
     """Segments of all borders with a bucket grid for O(1) lookups (see module doc)."""
 
@@ -90,9 +196,14 @@ class BorderField:
         if len(self.segs):
             self.start, self.items = _build_buckets(self.segs, self.obj, self.x0, self.y0,
                                                     self.cell, self.nx, self.ny, self.reach)
+            self.tstart, self.titems = _build_touches(self.segs, self.start, self.items,
+                                                      self.x0, self.y0, self.cell, self.nx,
+                                                      self.ny)
         else:
             self.start = np.zeros(self.nx * self.ny + 1, np.int64)
             self.items = np.zeros(0, np.int64)
+            self.tstart = np.zeros(1, np.int64)
+            self.titems = np.zeros(0, np.int64)
 
     @property
     def empty(self) -> bool:
@@ -100,9 +211,19 @@ class BorderField:
 
     def arrays(self):
         """The tuple the numba kernels take: (segs, obj, start, items, x0, y0, cell, nx,
-        ny); the segments of bucket k are items[start[k]:start[k + 1]]."""
+        ny, tstart, titems); the segments of bucket k are items[start[k]:start[k + 1]],
+        those touching end e of segment s titems[tstart[2s + e]:tstart[2s + e + 1]]."""
         return (self.segs, self.obj, self.start, self.items, self.x0, self.y0, self.cell,
-                self.nx, self.ny)
+                self.nx, self.ny, self.tstart, self.titems)
+
+    def force_points(self, point) -> np.ndarray:
+        """The vectors walker - border point of every point that repels a walker at
+        ``point`` (``border_points``), within the reach of the buckets."""
+        px, py = (float(v) for v in np.asarray(point, float).reshape(2))
+        k = cell_index(px, py, self.x0, self.y0, self.cell, self.nx, self.ny)
+        out = np.empty((max(len(self.items), 1), 2))
+        m = border_points(px, py, k, self.arrays(), self.reach, out)
+        return out[:m].copy()
 
     def distance(self, points: np.ndarray) -> np.ndarray:
         """Distance from each point to the nearest border (inf where none within reach)."""
@@ -112,7 +233,7 @@ class BorderField:
 
 @njit(cache=True)
 def _border_distance(pts, borders):
-    segs, obj, start, items, x0, y0, cell, nx, ny = borders
+    segs, obj, start, items, x0, y0, cell, nx, ny, _, _ = borders
     out = np.full(pts.shape[0], np.inf)
     for i in range(pts.shape[0]):
         k = cell_index(pts[i, 0], pts[i, 1], x0, y0, cell, nx, ny)
@@ -132,7 +253,7 @@ def guard_crossings(old, pos, vel, n, borders):
     component along the wall. Steps are shorter than the bucket reach, so the buckets of
     the old position hold every segment a step can touch. Returns the number of
     cancelled steps."""
-    segs, _, bstart, bitems, bx0, by0, bcell, bnx, bny = borders
+    segs, _, bstart, bitems, bx0, by0, bcell, bnx, bny, _, _ = borders
     hits = 0
     if segs.shape[0] == 0:
         return 0

@@ -14,9 +14,23 @@
   around the desired direction e_a) is weighted by c:
       w = 1 if e_a . (-f) >= |f| cos(phi) else c
 
-Here s is the other walker's *actual* step (velocity times step_time): the ellipse points
-where beta is going. (HM95 writes v_b e_b; with e_b the direction of motion this is the
-same.) Everything here is plain numba, no ROS, usable and testable alone.
+The axis s of beta's ellipse is chosen by ``SocialForceParams.ellipse_axis`` and built
+before the kernel runs (``ellipse_steps``):
+
+* ``desired`` -- s = |v_b| step_time e_b with e_b beta's *desired* direction: Eq7 as the
+  paper writes it ("v_beta Delta t e_beta", e_beta defined in item 1 as the desired
+  direction; [HM95] writes the same). This is the paper's formula.
+* ``velocity`` -- s = v_b step_time, beta's *actual* velocity: the ellipse points where
+  beta is going (the paper's text: "directed into the direction of motion"; most later
+  implementations). The two agree whenever beta walks where it wants to.
+
+b without cancellation (docs/physics.md, "Ellipse"): with t = r - s, A^2 - s^2 =
+2 (|r||t| + r.t), and by Lagrange's identity |r||t| + r.t = (r x s)^2 / (|r||t| - r.t).
+The first form is used where r.t >= 0, the second where r.t < 0 (between the foci, the
+only place where the first cancels), so b is exact to rounding down to b ~ 1e-300 and
+grad b = A/(4b) (e1 + e2) keeps its limit on the focal segment, where b -> 0 and
+|grad b| -> |s| / (2 sqrt(u (|s| - u))) across the segment (u: the distance along it);
+see ``B_MIN``. Everything here is plain numba, no ROS, usable and testable alone.
 
 The scalar laws come first; the pair kernel (``social_forces_parallel`` / ``_serial``)
 sums them for every walker (Eq8) over the cell lists of ``neighbours`` and the border
@@ -29,12 +43,29 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from .borders import end_is_covered, nearest_with_end
 from .neighbours import max_cell_size
-from .space import cell_index, minimum_image, nearest_on_segment
+from .space import cell_index, minimum_image
 
-#: Semi-minor axes below this are clamped: b = 0 on the focal segment between r_b and
-#: r_b + s, where the gradient is finite but the formula is 0/0 (physics.md 2.1).
-B_MIN = 1e-4
+#: Below this semi-minor axis (m) the gradient is scaled by b / B_MIN, so it falls to 0
+#: on the focal segment itself, where b has a kink (its gradient jumps between the two
+#: lateral limits +-|s| / (2 sqrt(u (|s| - u))) and 0 is the symmetric choice). With the
+#: cancellation-free b the formula is exact to rounding far below this: at 1e-9 m the
+#: neglected part of e1 + e2 (rounding 1e-16 times A / 4b) is < 1e-6 of the force.
+B_MIN = 1e-9
+
+
+@njit(cache=True, inline="always")
+def _four_b2(rx, ry, sx, sy, d1, d2):
+    """(2b)^2 = A^2 - |s|^2 of Eq7 without cancellation (module docstring):
+    2 (d1 d2 + r.t) where r.t >= 0, 2 (r x s)^2 / (d1 d2 - r.t) where r.t < 0."""
+    dot = rx * (rx - sx) + ry * (ry - sy)
+    pp = d1 * d2
+    cr = sx * ry - sy * rx
+    q_out = 2.0 * (pp + dot)
+    q_in = 2.0 * cr * cr / max(pp - dot, 1e-300)
+    q = q_out if dot >= 0.0 else q_in
+    return max(q, 0.0)
 
 
 @njit(cache=True)
@@ -42,32 +73,48 @@ def ellipse_b(rx, ry, sx, sy):
     """Semi-minor axis b of Eq7 for relative position r = (rx, ry) and step s = (sx, sy)."""
     d1 = math.sqrt(rx * rx + ry * ry)
     d2 = math.sqrt((rx - sx) ** 2 + (ry - sy) ** 2)
-    a = d1 + d2
-    s2 = sx * sx + sy * sy
-    q = a * a - s2
-    if q <= 0.0:
-        return 0.0
-    return 0.5 * math.sqrt(q)
+    return 0.5 * math.sqrt(_four_b2(rx, ry, sx, sy, d1, d2))
 
 
 @njit(cache=True)
 def ellipse_b_grad(rx, ry, sx, sy):
     """(b, db/drx, db/dry) of Eq7; the gradient is exact (see module docstring).
 
-    Returns a zero gradient at r = 0 or r = s (the foci), where b's gradient is undefined.
+    Returns a zero gradient at r = 0 or r = s (the foci), where b's gradient is undefined;
+    within B_MIN of the focal segment it is scaled by b / B_MIN (``B_MIN``).
     """
     d1 = math.sqrt(rx * rx + ry * ry)
     dx2 = rx - sx
     dy2 = ry - sy
     d2 = math.sqrt(dx2 * dx2 + dy2 * dy2)
     a = d1 + d2
-    q = a * a - (sx * sx + sy * sy)
-    b = 0.5 * math.sqrt(q) if q > 0.0 else 0.0
+    b = 0.5 * math.sqrt(_four_b2(rx, ry, sx, sy, d1, d2))
     if d1 == 0.0 or d2 == 0.0:
         return b, 0.0, 0.0
     bb = b if b > B_MIN else B_MIN
     k = a / (4.0 * bb)
     return b, k * (rx / d1 + dx2 / d2), k * (ry / d1 + dy2 / d2)
+
+
+def focal_limit(u: float, step: float) -> float:
+    """|grad b| on the focal segment, approached from either side: |s| / (2 sqrt(u (|s| -
+    u))), u in (0, |s|) the distance from r_b along s (from 2b = |s| h / sqrt(u (|s| - u))
+    + O(h^3) at lateral distance h). The test of the clamp compares with it."""
+    return step / (2.0 * math.sqrt(u * (step - u)))
+
+
+def ellipse_steps(vel: np.ndarray, edes: np.ndarray, n: int, axis: str) -> np.ndarray:
+    """The velocities whose multiple s = u * step_time is each walker's ellipse axis (Eq7):
+    ``velocity`` -> v_b itself (the array, not a copy); ``desired`` -> |v_b| e_b, the
+    paper's v_b Delta t e_b (a new array; a walker without a desired direction gets a
+    circle, s = 0)."""
+    if axis == "velocity":
+        return vel
+    out = np.zeros((max(n, 0), 2))
+    if n:
+        sp = np.sqrt((vel[:n] ** 2).sum(axis=1))
+        out[:] = edes[:n] * sp[:, None]
+    return out
 
 
 @njit(cache=True)
@@ -169,7 +216,13 @@ def _pair_sum(brx, bry, bsx, bsy, m, ex, ey, V0, sigma, b_cut, cos_phi, c):
         dy2 = ry - sy
         d2 = math.sqrt(dx2 * dx2 + dy2 * dy2)
         a = d1 + d2
-        b = 0.5 * math.sqrt(max(a * a - (sx * sx + sy * sy), 0.0))
+        # b without cancellation (``_four_b2``, written out so the loop stays branch-free)
+        dot = rx * dx2 + ry * dy2
+        pp = d1 * d2
+        cr = sx * ry - sy * rx
+        q_in = 2.0 * cr * cr / max(pp - dot, 1e-300)
+        q = 2.0 * (pp + dot) if dot >= 0.0 else q_in
+        b = 0.5 * math.sqrt(max(q, 0.0))
         k = a / (4.0 * max(b, B_MIN))
         # zero gradient at the foci (d = 0), as ellipse_b_grad
         i1 = (d1 > 0.0) / max(d1, 1e-300)
@@ -200,8 +253,8 @@ def _forces_range(lo, hi, maxc, aorder, acc, crowd, pairs, law, borders, robots)
       touches, so alpha scans its own cell only) and their grid;
     * ``law`` = ``law_parameters(params)``: V0, sigma, step_time, b_c, cos phi, c, U0, R,
       wall cutoff;
-    * ``borders`` = ``borders.BorderField.arrays()``: segments and their buckets
-      (nearest point per border object);
+    * ``borders`` = ``borders.BorderField.arrays()``: segments, their buckets and the
+      segments touching each end (the corner-aware nearest-point rule of ``borders``);
     * ``robots`` = (pos, vel, radius, V0): a robot repels like a pedestrian moving with
       the robot's velocity whose ellipse is widened by the robot radius:
       b_eff = max(b - radius, 0), with strength V0.
@@ -212,7 +265,7 @@ def _forces_range(lo, hi, maxc, aorder, acc, crowd, pairs, law, borders, robots)
     pos, vel, edes, v0, tau = crowd
     cell_start, pk, pid, gx0, gy0, gcell, gnx, gny, periodic, period = pairs
     V0, sigma, step_time, b_cut, cos_phi, c, U0, R, wall_cutoff = law
-    segs, seg_obj, bstart, bitems, bx0, by0, bcell, bnx, bny = borders
+    segs, _, bstart, bitems, bx0, by0, bcell, bnx, bny, tstart, titems = borders
     rob_pos, rob_vel, rob_radius, V0_robot = robots
     brx = np.empty(maxc + 1)
     bry = np.empty(maxc + 1)
@@ -271,35 +324,24 @@ def _forces_range(lo, hi, maxc, aorder, acc, crowd, pairs, law, borders, robots)
             w = view_weight(ex, ey, fx, fy, cos_phi, c)
             ax += w * fx
             ay += w * fy
-        # borders, Eq4: nearest point of each border object within the cutoff
+        # borders, Eq4: the nearest point of each segment within the cutoff, unless a
+        # segment touching it is nearer (``borders`` module docstring)
         if segs.shape[0] > 0:
             k = cell_index(px, py, bx0, by0, bcell, bnx, bny)
-            cur = -1
-            best = 1e300
-            bdx = 0.0
-            bdy = 0.0
-            for jj in range(bstart[k], bstart[k + 1] + 1):
-                last = jj == bstart[k + 1]
-                o = -2 if last else seg_obj[bitems[jj]]
-                if o != cur:
-                    if cur >= 0 and best <= wall_cutoff:
-                        fx, fy = border_force(bdx, bdy, U0, R)
-                        ax += fx
-                        ay += fy
-                    cur = o
-                    best = 1e300
-                if last:
-                    break
+            for jj in range(bstart[k], bstart[k + 1]):
                 s = bitems[jj]
-                qx, qy = nearest_on_segment(px, py, segs[s, 0], segs[s, 1], segs[s, 2],
-                                            segs[s, 3])
+                qx, qy, end = nearest_with_end(px, py, segs[s, 0], segs[s, 1],
+                                               segs[s, 2], segs[s, 3])
                 ddx = px - qx
                 ddy = py - qy
                 d = math.sqrt(ddx * ddx + ddy * ddy)
-                if d < best:
-                    best = d
-                    bdx = ddx
-                    bdy = ddy
+                if d > wall_cutoff:
+                    continue
+                if end >= 0 and end_is_covered(px, py, s, end, d, segs, tstart, titems):
+                    continue
+                fx, fy = border_force(ddx, ddy, U0, R)
+                ax += fx
+                ay += fy
         acc[i, 0] = ax
         acc[i, 1] = ay
 

@@ -62,6 +62,10 @@ class _Validated:
         return dataclasses.asdict(self)
 
 
+#: The two axes of the ellipse of Eq7 (``SocialForceParams.ellipse_axis``).
+ELLIPSE_AXES = ("velocity", "desired")
+
+
 @dataclass
 class SocialForceParams(_Validated):
     """Elliptical specification of the social force model, [HMS94] Eq1-Eq9, values [HM95].
@@ -108,9 +112,14 @@ class SocialForceParams(_Validated):
     speed_max: float = field(default=2.2, metadata=_meta(
         "m/s", "", "[P] truncation: 3.3 sd above the mean", 0.0, 10.0, lo_open=True,
         doc="upper truncation of desired speeds"))
-    noise: float = field(default=0.0, metadata=_meta(
-        "m/s^(3/2)", "sqrt(2 D_v)", "[P] the paper gives no amplitude", 0.0, 100.0,
-        doc="strength of the white-noise fluctuation term of Eq1: dv += noise*sqrt(dt)*N(0,1)"))
+    noise: float = field(default=0.1, metadata=_meta(
+        "m/s^(3/2)", "sqrt(2 D_v)", "[P] sized in docs/physics.md (Fluctuations): no "
+        "published value; a free walker's velocity then varies by noise sqrt(tau/2) = "
+        "0.05 m/s per axis, a fifth of the spread of desired speeds (0.26 m/s, [HM95])",
+        0.0, 100.0,
+        doc="strength of the white-noise fluctuation term of Eq1: dv += noise*sqrt(dt)*N(0,1) "
+            "per axis, from the run's seeded generator; breaks exact ties such as two "
+            "walkers meeting head-on"))
     cutoff: float = field(default=2.0, metadata=_meta(
         "m", "b_c", "[P] see docs: force error < 0.9 % of V0/sigma", 0.1, 20.0,
         doc="pairs with semi-minor axis b > cutoff do not interact; the neglected force per "
@@ -118,11 +127,22 @@ class SocialForceParams(_Validated):
     wall_cutoff: float = field(default=1.5, metadata=_meta(
         "m", "d_c", "[P] U0/R exp(-1.5/0.2) = 0.028 m/s^2", 0.1, 20.0,
         doc="borders farther than this exert no force"))
+    ellipse_axis: str = field(default="velocity", metadata={
+        "unit": "", "symbol": "e_beta (Eq7)", "choices": ELLIPSE_AXES,
+        "source": "desired: [HMS94] Eq7 and [HM95] as written (v_beta Delta t e_beta, "
+                  "e_beta the desired direction); velocity: [P] the paper's text "
+                  "('directed into the direction of motion'), later implementations",
+        "doc": "axis of beta's ellipse in Eq7: 'velocity' s = v_beta step_time (where beta "
+               "goes), 'desired' s = |v_beta| step_time e_beta (where beta wants to go; "
+               "the paper's formula)"})
     dt: float = field(default=0.05, metadata=_meta(
         "s", "Delta t (integration)", "[P] stability test in test/test_core.py", 0.001, 0.5,
         doc="integration step of the semi-implicit Euler scheme"))
 
     def _check_relations(self) -> None:
+        if not isinstance(self.ellipse_axis, str) or self.ellipse_axis not in ELLIPSE_AXES:
+            raise ValueError(f"ellipse_axis: expected one of "
+                             f"{', '.join(map(repr, ELLIPSE_AXES))}, got {self.ellipse_axis!r}")
         if self.speed_min > self.speed_max:
             raise ValueError(f"speed_min: expected <= speed_max ({self.speed_max}), "
                              f"got {self.speed_min}")
@@ -139,26 +159,29 @@ class SocialForceParams(_Validated):
         return cls(**{**PRESETS[name], **overrides})
 
 
-#: The published values of the elliptical specification [HM95] (physics.md table 2.2),
-#: spelled out so that the name keeps its meaning whatever the defaults become (today
-#: they are the defaults; test_core checks it).
+#: The published values of the elliptical specification [HM95] (docs/physics.md, table
+#: of parameters) with the paper's own Eq7 (the ellipse along the desired direction) and
+#: no fluctuations (neither paper gives their strength), spelled out so that the name
+#: keeps its meaning whatever the defaults become.
 HM95 = {"tau": 0.5, "V0": 2.1, "sigma": 0.3, "U0": 10.0, "R": 0.2, "step_time": 2.0,
-        "phi_deg": 100.0, "c": 0.5}
+        "phi_deg": 100.0, "c": 0.5, "ellipse_axis": "desired", "noise": 0.0}
 
 #: Named social force parameter sets, the one source of them (docs/results.md, "One
 #: parameter set"):
-#:  hm95        the published values of [HM95] (ellipse step time 2 s);
+#:  hm95        the published values of [HM95] (ellipse step time 2 s, Eq7 as written);
 #:  hm95_step04 [HM95] with the 0.4 s step time of later implementations
-#:              (svenkreiss/socialforce, PySocialForce): lanes, door oscillations and the
-#:              only set with roundabouts, but speeds far above Weidmann's at density;
-#:  calibrated  the best single set of the parameter study (ped-sim experiment params):
-#:              [HM95] with step time 0.8 s, V0 = 2.5 m^2/s^2, c = 0.3, R = 0.1 m; lanes,
-#:              door oscillations, Weidmann's speeds and bottleneck flows, not
-#:              roundabouts.
+#:              (svenkreiss/socialforce, PySocialForce) and their ellipse along the
+#:              velocity: lanes, door oscillations and roundabouts, but speeds far above
+#:              Weidmann's at density;
+#:  calibrated  the best single set of the first parameter study: [HM95] with step time
+#:              0.8 s, V0 = 2.5 m^2/s^2, c = 0.3, R = 0.1 m, ellipse along the velocity,
+#:              no fluctuations; lanes, door oscillations, Weidmann's speeds and
+#:              bottleneck flows, not roundabouts.
 PRESETS = {
     "hm95": HM95,
-    "hm95_step04": {**HM95, "step_time": 0.4},
-    "calibrated": {**HM95, "step_time": 0.8, "V0": 2.5, "c": 0.3, "R": 0.1},
+    "hm95_step04": {**HM95, "step_time": 0.4, "ellipse_axis": "velocity"},
+    "calibrated": {**HM95, "step_time": 0.8, "V0": 2.5, "c": 0.3, "R": 0.1,
+                   "ellipse_axis": "velocity"},
 }
 
 

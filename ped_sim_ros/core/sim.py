@@ -119,6 +119,9 @@ class Simulation:
         self._grid = None
         self._grid_key = None
         self._tables_key = None   # the destination tables of _dest_tables, when built
+        #: the velocities u whose multiple u * step_time was each walker's ellipse axis in
+        #: the last force evaluation (Eq7, ``SocialForceParams.ellipse_axis``)
+        self.axis_velocity = None
 
     # ----------------------------------------------------------------- world
     def _build_borders(self) -> None:
@@ -382,7 +385,9 @@ class Simulation:
         if edes is None:
             edes = self.desired_directions()
         g = self._neighbour_grid()
-        pairs = g.pack(st.raw("pos"), st.raw("vel"), n, p.step_time, p.cutoff)
+        # the ellipses' axes (Eq7): actual velocities or |v| times the desired directions
+        self.axis_velocity = forces.ellipse_steps(st.raw("vel"), edes, n, p.ellipse_axis)
+        pairs = g.pack(st.raw("pos"), self.axis_velocity, n, p.step_time, p.cutoff)
         # Threads pay from about a thousand walkers on; below, their start-up costs more
         # than they save (bench, 1,000 walkers: 0.44 ms on one thread, 0.31 ms on two;
         # a few dozen walkers were measured slower on two threads than on one).

@@ -688,7 +688,9 @@ class TrailField:
             self._svel = np.empty((cap, 2))
             self._sid = np.empty(cap, np.int64)
         self._spos[:n] = st.pos
-        self._svel[:n] = st.vel
+        # the footprint has the shape of the walker's own ellipse (prod), axis as in Eq7
+        axis = getattr(sim, "axis_velocity", None)
+        self._svel[:n] = st.vel if axis is None else axis[:n]
         self._sid[:n] = st.id
         self._sn = n
         self._snap_step = sim.steps
