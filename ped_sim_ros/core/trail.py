@@ -64,9 +64,20 @@ Discretisation
   relative). When ``scale`` falls below ``RENORM_BELOW`` (1e-100, after 230 T of
   simulated time) ``raw`` is multiplied by ``scale`` once and ``scale`` reset to 1, long
   before ``raw`` could overflow.
-* Force: the gradient at each cell centre by central differences (one-sided at the grid
-  edge, wrapped in x for periodic worlds), interpolated bilinearly between the four cell
-  centres around the walker; no force outside the grid. O(N) per step.
+* Force: each stamp also adds its exact gradient, w grad e^{-b/sigma} = -(w/sigma)
+  e^{-b/sigma} A (r d2 + t d1) / (4 b d1 d2), to two more grids (``graw_x``,
+  ``graw_y``, same scale as ``raw``). At a walker the four cell-centre gradients
+  around it are carried to it along their own log-gradient, G_c exp(g_c . (p - r_c)),
+  g_c = G_c / V_c (exact where the field is locally exponential, as a footprint is
+  away from its ridge; exponent cut at +-``EXTRAPOLATION_CLIP``), and weighted
+  bilinearly; no force outside the grid. O(N) per step. Against the analytic
+  gradient of the same footprints at the defaults (0.25 m, sigma = 0.3 m): median
+  error 1.7 %, direction 0.24 deg for sparse footprints, 7.5 % / 0.1 deg beside a
+  trail of 30 walkers, whose footprints' ridges (where the exact gradient flips)
+  are denser than the grid (test/test_trail_force_accuracy.py; central differences of
+  the cell values, used before: 20 % and 22 %). The gradient grids cost 30 % more
+  production (bench, one thread). The direction coupling still differentiates G_vis
+  (smooth) by central differences (``_grad_at``).
 * Parallel production without races: the walkers that stamp are sorted into bands of
   rows (columns when the grid is wider than tall) at least as wide as the largest stamp;
   a stamp that starts in band j stays inside bands j and j+1, so all even bands are
@@ -102,6 +113,14 @@ RENORM_BELOW = 1e-100
 #: Largest b/sigma (cutoff/sigma) for the polynomial exponential ``forces.exp_neg``; beyond,
 #: math.exp is called per cell.
 POLY_MAX = 10.0
+#: Semi-minor axis (m) below which the stamped gradient is scaled down (``_footprint_cell``).
+STAMP_B_MIN = 1e-4
+#: Largest |g_c . (p - r_c)| of the carried corner gradients (``_stored_gradient_at``):
+#: over the at most sqrt(2) res = 0.35 m from a corner a footprint e^{-b/sigma} changes
+#: by e^{0.35/0.3} = e^{1.2} (|grad b| ~ 1); next to a footprint's focus |grad b| is
+#: unbounded and the exponent is cut here [P].
+EXTRAPOLATION_CLIP = 2.0
+EXP_CLIP = math.exp(EXTRAPOLATION_CLIP)
 #: From this many stamping walkers production runs on all cores (measured on 2 cores:
 #: 125 stamps 0.06 ms vs 0.10 ms on one; below, waking the threads is not worth it).
 PARALLEL_MIN_WALKERS = 100
@@ -123,17 +142,39 @@ def stamp_mass_lost(step: float, cutoff: float, sigma: float) -> float:
 
 
 # --------------------------------------------------------------------------- kernels
-@njit(cache=True, fastmath=True)
-def _stamp_one(raw, x0, y0, res, periodic, px, py, sx, sy, bc, w, inv_sigma, poly, sat):
-    """raw += w * exp(-b/sigma) at the cell centres with b(r - r_a; s) <= bc (Eq7, prod).
+@njit(cache=True, fastmath=True, error_model="numpy", inline="always")
+def _footprint_cell(xx, yy, sx, sy, s2):
+    """(b, d b/dx, d b/dy) of the footprint at r = (xx, yy) from the walker, step s
+    (Eq7): grad b = A/(4b) (r/d1 + t/d2) = A (r d2 + t d1) / (4 b d1 d2), t = r - s, one
+    division per cell. b is the plain formula (its cancellation matters only within
+    ~1e-7 m of the focal segment) and clamped at ``STAMP_B_MIN`` in the gradient: a
+    cell centre that close to a footprint's ridge (rare: the ridge must pass within
+    1e-4 m of it) gets a gradient scaled by b / STAMP_B_MIN, where the force is
+    interpolated across the ridge anyway. Zero at the foci. Branch-free."""
+    dx2 = xx - sx
+    dy2 = yy - sy
+    d1 = math.sqrt(xx * xx + yy * yy)
+    d2 = math.sqrt(dx2 * dx2 + dy2 * dy2)
+    a = d1 + d2
+    b = 0.5 * math.sqrt(max(a * a - s2, 0.0))
+    rk = a / (4.0 * max(b, STAMP_B_MIN) * max(d1 * d2, 1e-300))
+    return b, rk * (xx * d2 + dx2 * d1), rk * (yy * d2 + dy2 * d1)
+
+
+@njit(cache=True, fastmath=True, error_model="numpy")
+def _stamp_one(raw, gxr, gyr, x0, y0, res, periodic, px, py, sx, sy, bc, w, inv_sigma,
+               poly, sat):
+    """raw += w exp(-b/sigma) and (gxr, gyr) += its exact gradient, w grad exp(-b/sigma),
+    at the cell centres with b(r - r_a; s) <= bc (Eq7, prod).
 
     The cells are found row by row from the ellipse b = bc itself (foci r_a and r_a + s,
     semi-axes A = sqrt(bc^2 + s^2/4) along s and bc across), so no cell outside the
-    stamp is visited; b is then computed exactly from the two focal distances. With
-    ``poly`` the exponential is ``forces.exp_neg`` (branch-free, the row loop vectorises).
-    ``sat`` > 0: saturation [HKM97] I (1 - G/G_max), the deposit is multiplied by
-    max(1 + sat * raw, 0) with sat = scale / (q T V0 G_max); sat = 0 multiplies by 1.0
-    exactly (the unsaturated field bit for bit).
+    stamp is visited; b and grad b are then computed exactly from the two focal
+    distances (``_footprint_cell``). With ``poly`` the exponential is ``forces.exp_neg``
+    (branch-free, the row loop vectorises). ``sat`` > 0: saturation [HKM97]
+    I (1 - G/G_max), the deposit (and its gradient) is multiplied by max(1 + sat * raw,
+    0) with sat = scale / (q T V0 G_max); sat = 0 multiplies by 1.0 exactly (the
+    unsaturated field bit for bit).
     """
     H, W = raw.shape
     s2 = sx * sx + sy * sy
@@ -156,7 +197,6 @@ def _stamp_one(raw, x0, y0, res, periodic, px, py, sx, sy, bc, w, inv_sigma, pol
     hy = math.sqrt(A2 * uy * uy + bc * bc * ux * ux)
     r0 = max(int(math.ceil((cy - hy - y0) / res - 0.5)), 0)
     r1 = min(int(math.floor((cy + hy - y0) / res - 0.5)), H - 1)
-    hs = 0.5 * inv_sigma
     for r in range(r0, r1 + 1):
         yc = y0 + (r + 0.5) * res
         Y = yc - cy
@@ -173,9 +213,9 @@ def _stamp_one(raw, x0, y0, res, periodic, px, py, sx, sy, bc, w, inv_sigma, pol
         if c1 - c0 >= W:
             c1 = c0 + W - 1
         yy = yc - py
-        yy2 = yy * yy
-        ys2 = (yy - sy) * (yy - sy)
         row = raw[r]
+        grow = gxr[r]
+        hrow = gyr[r]
         # in a periodic world the interval may wrap: up to three pieces, each inside the
         # grid, each at its own image (offset o*W columns)
         for o in range(-1, 2) if periodic else range(0, 1):
@@ -184,27 +224,26 @@ def _stamp_one(raw, x0, y0, res, periodic, px, py, sx, sy, bc, w, inv_sigma, pol
             if hi < lo:
                 continue
             xs = x0 + (lo + o * W + 0.5) * res - px
+            # error_model="numpy": no zero-division checks, so these loops run in SIMD
+            # lanes (the divisors are bounded away from zero anyway)
             if poly:
-                for k in range(hi - lo + 1):       # branch-free: runs in SIMD lanes
-                    xx = xs + k * res
-                    d1 = math.sqrt(xx * xx + yy2)
-                    d2 = math.sqrt((xx - sx) * (xx - sx) + ys2)
-                    a = d1 + d2
-                    x = hs * math.sqrt(max(a * a - s2, 0.0))   # b / sigma
-                    f = max(1.0 + sat * row[lo + k], 0.0)
-                    row[lo + k] += w * exp_neg(x) * f
+                for k in range(hi - lo + 1):
+                    bb, gbx, gby = _footprint_cell(xs + k * res, yy, sx, sy, s2)
+                    dv = w * exp_neg(bb * inv_sigma) * max(1.0 + sat * row[lo + k], 0.0)
+                    row[lo + k] += dv
+                    grow[lo + k] -= dv * inv_sigma * gbx
+                    hrow[lo + k] -= dv * inv_sigma * gby
             else:
                 for k in range(hi - lo + 1):
-                    xx = xs + k * res
-                    d1 = math.sqrt(xx * xx + yy2)
-                    d2 = math.sqrt((xx - sx) * (xx - sx) + ys2)
-                    a = d1 + d2
-                    f = max(1.0 + sat * row[lo + k], 0.0)
-                    row[lo + k] += w * math.exp(-hs * math.sqrt(max(a * a - s2, 0.0))) * f
+                    bb, gbx, gby = _footprint_cell(xs + k * res, yy, sx, sy, s2)
+                    dv = w * math.exp(-bb * inv_sigma) * max(1.0 + sat * row[lo + k], 0.0)
+                    row[lo + k] += dv
+                    grow[lo + k] -= dv * inv_sigma * gbx
+                    hrow[lo + k] -= dv * inv_sigma * gby
 
 
-def _production(raw, usage, x0, y0, res, periodic, spos, svel, sid, ns, step_time, bc,
-                w, inv_sigma, poly, stride, phase, axis, cpos, nc, sat):
+def _production(raw, gxr, gyr, usage, x0, y0, res, periodic, spos, svel, sid, ns,
+                step_time, bc, w, inv_sigma, poly, stride, phase, axis, cpos, nc, sat):
     """One step of production (prod): the footprints of the ns snapshotted walkers
     (``stride``: only those with (phase + id) % stride == 0), then the usage count of
     the nc walkers at their new cells. Bands (module docstring) make the two prange
@@ -255,7 +294,7 @@ def _production(raw, usage, x0, y0, res, periodic, spos, svel, sid, ns, step_tim
             j = 2 * jb + parity
             for ii in range(start[j], start[j + 1]):
                 i = items[ii]
-                _stamp_one(raw, x0, y0, res, periodic, spos[i, 0], spos[i, 1],
+                _stamp_one(raw, gxr, gyr, x0, y0, res, periodic, spos[i, 0], spos[i, 1],
                            svel[i, 0] * step_time, svel[i, 1] * step_time, bc, w,
                            inv_sigma, poly, sat)
     # --- usage: walker steps per cell, at the positions after the step
@@ -361,10 +400,53 @@ def _grad_at(raw, x0, y0, res, periodic, px, py):
     return gx, gy, True
 
 
-def _trail_force(raw, scale, x0, y0, res, periodic, pos, n, acc):
+@njit(cache=True)
+def _stored_gradient_at(raw, gxr, gyr, x0, y0, res, periodic, px, py):
+    """grad raw at (px, py) from the stamped exact gradients at the four cell centres
+    around it (module docstring, "Force"): each corner's gradient G_c is carried to the
+    point as G_c exp(g_c . (p - r_c)), g_c = G_c / raw_c its log-gradient (exact for a
+    locally exponential field, as every footprint is away from its ridge), and the four
+    are weighted bilinearly. (0, 0, False) outside the grid."""
+    H, W = raw.shape
+    fx = (px - x0) / res
+    fy = (py - y0) / res
+    if fy < 0.0 or fy > H or not (fy == fy):
+        return 0.0, 0.0, False
+    if not periodic and (fx < 0.0 or fx > W):
+        return 0.0, 0.0, False
+    u = fx - 0.5
+    v = fy - 0.5
+    c0, r0, tx, ty = lower_corner(u, v)
+    gx = 0.0
+    gy = 0.0
+    for dr in range(2):
+        rr = grid_index(r0 + dr, H, False)
+        wy = ty if dr else 1.0 - ty
+        oy = (v - rr) * res
+        for dc in range(2):
+            cc = grid_index(c0 + dc, W, periodic)
+            wgt = wy * (tx if dc else 1.0 - tx)
+            ox = (u - (c0 + dc if periodic else cc)) * res
+            val = raw[rr, cc]
+            ax = gxr[rr, cc]
+            ay = gyr[rr, cc]
+            m = 1.0
+            if val != 0.0:
+                e = (ax * ox + ay * oy) / val
+                # exp(e), |e| <= clip, as e^clip exp(-(clip - e)): the polynomial exp_neg
+                # (relative error < 1e-8 up to 2 clip = 4), no libm call
+                m = EXP_CLIP * exp_neg(EXTRAPOLATION_CLIP - min(max(
+                    e, -EXTRAPOLATION_CLIP), EXTRAPOLATION_CLIP))
+            gx += wgt * m * ax
+            gy += wgt * m * ay
+    return gx, gy, True
+
+
+def _trail_force(raw, gxr, gyr, scale, x0, y0, res, periodic, pos, n, acc):
     """acc -= grad V_tr(r_a) = scale * grad raw, for every walker a (V_tot, Eq1)."""
     for i in prange(n):
-        gx, gy, inside = _grad_at(raw, x0, y0, res, periodic, pos[i, 0], pos[i, 1])
+        gx, gy, inside = _stored_gradient_at(raw, gxr, gyr, x0, y0, res, periodic,
+                                             pos[i, 0], pos[i, 1])
         if inside:
             acc[i, 0] -= scale * gx
             acc[i, 1] -= scale * gy
@@ -496,6 +578,10 @@ class TrailField:
         self.resolution = res
         self.shape = (H, W)
         self.raw = np.zeros((H, W))
+        #: the exact gradient of the stamped footprints, d raw/dx and d raw/dy at the
+        #: cell centres (same scale as raw), from which the force is interpolated
+        self.graw_x = np.zeros((H, W))
+        self.graw_y = np.zeros((H, W))
         self.usage = np.zeros((H, W), np.int64)
         self.scale = 1.0
         self.renormalisations = 0
@@ -523,6 +609,8 @@ class TrailField:
     def clear(self) -> None:
         """Erase all trails and the usage counts (the 'clear trails' service)."""
         self.raw[:] = 0.0
+        self.graw_x[:] = 0.0
+        self.graw_y[:] = 0.0
         self.usage[:] = 0
         self.scale = 1.0
         self._snap_step = None
@@ -542,7 +630,8 @@ class TrailField:
         kern = _production_parallel if (self.parallel and stamping >= PARALLEL_MIN_WALKERS) \
             else _production_serial
         x0, y0 = self.origin
-        return kern(self.raw, self.usage, x0, y0, self.resolution, self.periodic_x,
+        return kern(self.raw, self.graw_x, self.graw_y, self.usage, x0, y0, self.resolution,
+                    self.periodic_x,
                     pos, vel, ids, n, step_time, p.cutoff, w, 1.0 / p.sigma,
                     p.cutoff / p.sigma <= POLY_MAX, p.stride, int(step_index), axis,
                     cpos, nc, self._saturation_factor())
@@ -581,6 +670,8 @@ class TrailField:
     def renormalise(self) -> None:
         """Fold the global scale into the grid (one pass); the field is unchanged."""
         self.raw *= self.scale
+        self.graw_x *= self.scale
+        self.graw_y *= self.scale
         self.scale = 1.0
         self.renormalisations += 1
 
@@ -591,7 +682,8 @@ class TrailField:
             return
         kern = _trail_force_parallel if (self.parallel and n >= 4000) else _trail_force_serial
         x0, y0 = self.origin
-        kern(self.raw, self.scale, x0, y0, self.resolution, self.periodic_x, pos, n, acc)
+        kern(self.raw, self.graw_x, self.graw_y, self.scale, x0, y0, self.resolution,
+             self.periodic_x, pos, n, acc)
 
     # ------------------------------------------------------------ direction coupling
     def ground_structure(self) -> np.ndarray:
@@ -707,6 +799,15 @@ class TrailField:
         self.decay(sim.params.dt)
 
     # ------------------------------------------------------------ publishing
+    def copy_field(self, other: "TrailField") -> None:
+        """Take over ``other``'s trails (potential and its gradient) on the same grid."""
+        if other.shape != self.shape or other.resolution != self.resolution:
+            raise ValueError(f"other: expected a field on the same {self.shape} grid of "
+                             f"{self.resolution} m, got {other.shape} of {other.resolution} m")
+        for name in ("raw", "graw_x", "graw_y"):
+            getattr(self, name)[:] = getattr(other, name) * other.scale
+        self.scale = 1.0
+
     def field(self) -> np.ndarray:
         """V_tr (m^2/s^2) as float32 (H, W), row 0 = bottom (y = origin y)."""
         return (self.raw * self.scale).astype(np.float32)
