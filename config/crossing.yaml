@@ -1,7 +1,7 @@
 # Roundabout traffic at an intersection [HMS94], [HMFB01]: two corridors 4 m wide
 # crossing at the centre of a 40 x 40 m plus-shaped walkable area, four inflows
 # (one from each end, to the opposite end) of 0.8 walkers/s each. Validation P3 of
-# shared/research/physics.md §7 (rotation order parameter of the walkers inside the
+# docs/physics.md, Validation (P3) (rotation order parameter of the walkers inside the
 # crossing square, its correlation time against their dwell time).
 name: crossing
 description: >

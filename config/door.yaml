@@ -1,7 +1,7 @@
 # Oscillations of the passing direction at a narrow door [HMS94], [HM95]: two rooms
 # 10 x 10 m side by side, joined by a 1 m door in a zero-thickness wall at x = 10.
 # 50 walkers in each room want to get into the other one. Validation P2 of
-# shared/research/physics.md §7 (crossings, reversals, runs test z <= -2).
+# docs/physics.md, Validation (P2) (crossings, reversals, runs test z <= -2).
 name: door
 description: >
   Two 10 x 10 m rooms joined by a 1 m door at x = 10; 50 walkers each side swap rooms.

@@ -1,6 +1,6 @@
 # Lane formation in counterflow [HMS94] Fig. 2, [HM95]: a periodic corridor 50 x 10 m
 # (walls at y = 0 and y = 10, x wraps around) with 75 walkers walking east and 75 west,
-# density 0.3 /m^2. Validation P1 of shared/research/physics.md §7: lanes measured by
+# density 0.3 /m^2. Validation P1 of docs/physics.md: lanes measured by
 # the band index Y and the Rex-Loewen order parameter over 60-180 s.
 name: lanes
 description: >

@@ -11,7 +11,7 @@ model: social_force
 world:
   map: maps/room.yaml        # relative to this file
 social_force:
-  step_time: 0.4   # as in the other bundled scenarios (physics.md §8.1)
+  step_time: 0.4   # as in the other bundled scenarios (docs/physics.md, Parameters: the step time)
 flows:
   - name: to_right
     source: {rect: [0.5, 0.5, 9.4, 9.5]}

@@ -90,7 +90,7 @@ def test_steady_flow_linear_fit_and_correlation_time():
 
 
 def test_weidmann_values_of_the_reference_table():
-    # physics.md section 5 table (v0 = 1.34, gamma = 1.913, rho_max = 5.4)
+    # docs/physics.md, Empirical anchors (v0 = 1.34, gamma = 1.913, rho_max = 5.4)
     v = metrics.weidmann_speed([0.5, 1.0, 1.5, 2.0, 3.0])
     assert np.allclose(v, [1.298, 1.058, 0.807, 0.606, 0.331], atol=1e-3)
 
@@ -134,7 +134,7 @@ def test_narrow_door_passed_in_bursts_wide_door_both_ways():
     8 seeds at 1 m: 65-80 passings, 15-23 reversals, runs-test z -5.5 ... -3.3 (mean
     -4.2); at 3 m: 100 passings, 39-61 reversals, z -2.2 ... +2.2 (mean -0.1, as for a
     random order). Seeds 1-4: at 1 m every seed >= 30 passings and >= 2 reversals
-    (physics.md P2) and mean z <= -3 (worst four of the 8: -3.5; -2 is the 2-sigma
+    (docs/physics.md, Validation P2) and mean z <= -3 (worst four of the 8: -3.5; -2 is the 2-sigma
     level of one run); at 3 m mean z > -1.5 (worst four of the 8: -1.1) and mean
     bursts at least 1.3 times shorter than at 1 m (8 seeds: 1.6-2.5 vs 3.1-4.9
     passings per burst; the worst four of each give 2.2 vs 3.3, ratio 1.5)."""

@@ -247,7 +247,10 @@ def sim(tmp_path_factory):
             "-p", "max_walkers:=500", "-p", "map_resolution:=0.25",
             "-p", 'robot_pose_topics:=["robot/pose"]',
             "-p", 'robot_odometry_topics:=["robot/odom"]',
-            "-p", "robot_timeout:=0.5"]
+            "-p", "robot_timeout:=0.5",
+            # the tests compare walkers' paths: no fluctuations (Eq1; the default
+            # strength is tested in test_model_options)
+            "-p", "social_force.noise:=0.0"]
     log = open(log_path, "w")
     proc = subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT, env=env)
     client = Client()
@@ -526,6 +529,29 @@ def test_model_parameters_described_and_validated(sim):
     assert r.successful
     r, = sim.set_params(real_time_factor=-1.0)
     assert not r.successful
+
+
+def test_ellipse_axis_parameter(sim):
+    """social_force.ellipse_axis (Eq7): a string parameter with its two choices in the
+    descriptor, changed at run time, a third value refused with the field's name."""
+    d = sim.c.call(DescribeParameters, "ped_sim/describe_parameters",
+                   DescribeParameters.Request(names=["social_force.ellipse_axis"]))
+    desc = d.descriptors[0].description
+    assert "velocity, desired" in desc and "Eq7" in desc
+    got = lambda: sim.c.call(GetParameters, "ped_sim/get_parameters", GetParameters.Request(
+        names=["social_force.ellipse_axis"])).values[0].string_value
+    from ped_sim_ros.core.params import SocialForceParams
+    default = SocialForceParams().ellipse_axis
+    other = "desired" if default == "velocity" else "velocity"
+    assert got() == default
+    try:
+        r, = sim.set_params(social_force__ellipse_axis=other)
+        assert r.successful and got() == other
+        r, = sim.set_params(social_force__ellipse_axis="ahead")
+        assert not r.successful and "ellipse_axis: expected one of" in r.reason
+        assert got() == other
+    finally:
+        sim.set_params(social_force__ellipse_axis=default)
 
 
 def test_cannot_keep_up_warning(sim):

@@ -474,7 +474,7 @@ def test_bundled_scenarios_load_run_and_draw(tmp_path):
 
 
 def _detour_share(trail_passes: int, seed: int = 0) -> float:
-    """T3 of physics.md §7: a 2 x 1 m pillar in the way of 40 walkers (start y uniform in
+    """T3 of docs/physics.md, Validation: a 2 x 1 m pillar in the way of 40 walkers (start y uniform in
     5.4..6.6, pillar 5.5..6.5); share that pass it above. With ``trail_passes`` > 0 a trail
     laid by that many earlier walkers bends over the pillar's top side."""
     bounds = (0, 0, 30, 12)

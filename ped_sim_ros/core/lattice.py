@@ -34,11 +34,22 @@ One time step (unit time step tau = 1, unit spacing a = 1 for the dynamics)
 
    Its heading becomes the direction of the step. D = 0 means "step to the strongest
    marking" (ties at random); D -> inf or q = 0 is a random walk among the view.
+   This Boltzmann rule is our extension [P]: the paper only says walkers step
+   "towards the strongest marking, but, due to the fluctuations, with a certain
+   probability they 'ignore' the markings and make a random decision". That verbal
+   rule is ``rule: paper``: with probability ``p_random`` a uniformly random site of
+   the view, otherwise the most strongly marked one (ties at random; no marking in
+   view = random); the same one uniform number decides both.
    Reflecting boundary: view sites outside the lattice are dropped; if the whole view
    is outside (facing a corner), the walker chooses among all its inside neighbours.
 2. Decay: V <- V exp(-1/T) at every site (durability T in steps).
 3. Production (delta term): every walker adds -q at its new site (with saturation
    V_max > 0: -q (1 + V/V_max), so that V stays above -V_max). ``visits`` counts it.
+
+Extensions beyond the paper (``ped-sim check`` and docs/nondirected.md name them): the
+Boltzmann choice rule (``rule``), the saturation V_max (``saturation``; the paper's
+production is linear) and the periodic boundary (``boundary``; the paper's Fig. 5
+lattice has edges, its boundary is not described).
 
 Decay-then-deposit gives for a walker pinned to one site
 V_n = -q (1 - e^{-n/T}) / (1 - e^{-1/T}) -> -q / (1 - e^{-1/T}) ~ -q T (T >> 1).
@@ -70,7 +81,7 @@ five-thirds, hence kappa = 2/3. Both constants are checked by measurement in
 test/test_lattice.py. The lattice walk then obeys frank2 with time rescaled by D_L/D
 (the lattice fixes the absolute diffusion constant); since T and q rescale with it,
 n q T and every statement about D/D_crit is unchanged. Hence the linear stability
-estimate of the homogeneous state (Keller-Segel type, shared/research/physics.md s. 4)
+estimate of the homogeneous state (Keller-Segel type, docs/physics.md, Non-directed trails)
 
     D_crit = n q T / gamma,   n = walkers per site,
 
@@ -110,6 +121,10 @@ DIRECTIONS = np.array([[math.cos(math.pi / 3 * d), math.sin(math.pi / 3 * d)]
 _VIEW_TURNS = {3: (-1, 0, 1), 5: (-2, -1, 0, 1, 2), 6: (-2, -1, 0, 1, 2, 3)}
 BOUNDARIES = ("periodic", "reflecting")
 STARTS = ("center", "uniform")
+#: Choice rules of a step: the Boltzmann weights below (an extension [P]) or the
+#: paper's verbal rule ("towards the strongest marking, but with a certain probability
+#: at random", [HMS94], last section).
+RULES = ("boltzmann", "paper")
 
 
 def view_turns(view: int) -> np.ndarray:
@@ -157,6 +172,21 @@ def _check_int(name: str, value, lo: int, hi: int) -> int:
     return value
 
 
+def extensions(p: "LatticeParams") -> list[str]:
+    """The parts of the model in use that the paper does not have (one line each)."""
+    out = []
+    if p.rule == "boltzmann":
+        out.append("choice rule boltzmann (weights exp(-V/theta), theta = kappa gamma D): "
+                   "an extension; the paper's verbal rule is rule: paper")
+    if p.saturation > 0:
+        out.append(f"saturation V_max = {p.saturation:g}: an extension; the paper's "
+                   "production is linear (saturation: 0)")
+    if p.boundary == "periodic":
+        out.append("periodic boundary: an extension; the paper's lattice has edges "
+                   "(boundary: reflecting)")
+    return out
+
+
 @dataclass
 class LatticeParams(_Validated):
     """Parameters of the simplified active walker model, [HMS94] frank2, diffgl, Fig. 5.
@@ -179,7 +209,7 @@ class LatticeParams(_Validated):
         "V per step", "q", "[HMS94] delta production term; value [P] (sets the unit of V)",
         0.0, 1e6, doc="strength of one marking: each walker adds -q at its site per step"))
     T: float = field(default=1000.0, metadata=_meta(
-        "tau", "T", "[HMS94] diffgl; value [P] (pilot, physics.md s. 4)", 0.0, 1e9,
+        "tau", "T", "[HMS94] diffgl; value [P] (pilot, docs/physics.md, Non-directed trails)", 0.0, 1e9,
         lo_open=True, doc="durability: markings decay by exp(-1/T) per step"))
     gamma: float = field(default=1.0, metadata=_meta(
         "1/tau", "gamma", "[HMS94] frank1, frank2; value [P]", 0.0, 1e9, lo_open=True,
@@ -194,14 +224,28 @@ class LatticeParams(_Validated):
         "doc": "neighbours considered: 3 forward (+-60 deg), 5 (all but back), 6 (all)"})
     boundary: str = field(default="periodic", metadata={
         "unit": "", "symbol": "", "source": "[P]", "choices": BOUNDARIES,
-        "doc": "periodic (torus) or reflecting (walkers stay inside)"})
+        "doc": "periodic (torus; an extension, the paper's lattice has edges) or "
+               "reflecting (walkers stay inside)"})
     start: str = field(default="center", metadata={
         "unit": "", "symbol": "", "source": "[HMS94] Fig. 5 (middle)", "choices": STARTS,
         "doc": "all walkers start at the central site, or at uniformly random sites"})
     seed: int = field(default=0, metadata=_int_meta(
         "", "", "[P]", 0, 2**63 - 1, doc="seed of the random numbers (numpy PCG64)"))
+    rule: str = field(default="boltzmann", metadata={
+        "unit": "", "symbol": "", "choices": RULES,
+        "source": "boltzmann: [P] extension (weights exp(-V/theta)); paper: [HMS94] "
+                  "verbal rule (strongest marking, random with probability p_random)",
+        "doc": "choice of the next site: 'boltzmann' (extension; D sets theta) or "
+               "'paper' (the paper's rule; p_random sets the share of random steps)"})
+    p_random: float = field(default=0.2, metadata=_meta(
+        "1", "", "[HMS94] 'a certain probability'; value [P]: with the paper's linear "
+        "production 0.2 gives a trail system (top-5 % share 0.6, docs/nondirected.md)",
+        0.0, 1.0,
+        doc="rule 'paper' only: probability that a step ignores the markings and goes "
+            "to a random site of the view"))
     saturation: float = field(default=10.0, metadata=_meta(
-        "V", "V_max", "[P] cf. G_max of HKM97; 10 q: docs/nondirected.md", 0.0, 1e12,
+        "V", "V_max", "[P] extension (the paper's production is linear), cf. G_max of "
+        "HKM97; 10 q: docs/nondirected.md", 0.0, 1e12,
         doc="if > 0, production -q (1 + V/V_max) keeps V >= -V_max; 0 or None = off "
             "(then the walkers condense into a few small loops instead of a trail "
             "system)"))
@@ -457,8 +501,10 @@ def mark(V, visits, sites, q, decay, vmax):
 
 
 @njit(cache=True)
-def _walk(V, visits, site, heading, nbr, turns, u, theta, feedback, q, decay, vmax):
-    """Advance u.shape[0] steps: move (simultaneous), decay, deposit. One u per walker."""
+def _walk(V, visits, site, heading, nbr, turns, u, theta, feedback, q, decay, vmax,
+          paper=False, p_random=0.0):
+    """Advance u.shape[0] steps: move (simultaneous), decay, deposit. One u per walker.
+    ``paper``: the paper's rule (module docstring) instead of the Boltzmann weights."""
     n_steps, N = u.shape
     cand = np.empty(6, dtype=np.int64)
     cdir = np.empty(6, dtype=np.int64)
@@ -481,6 +527,35 @@ def _walk(V, visits, site, heading, nbr, turns, u, theta, feedback, q, decay, vm
                         cand[k] = j
                         cdir[k] = d
                         k += 1
+            if paper:
+                # u < p_random: random site of the view (u / p_random spread over them);
+                # else the strongest marking, ties split by the rest of u
+                uu = u[t, a]
+                if not feedback:
+                    f = uu
+                    strongest = False
+                elif uu < p_random:
+                    f = uu / p_random
+                    strongest = False
+                else:
+                    f = (uu - p_random) / (1.0 - p_random)
+                    strongest = True
+                nmin = k
+                if strongest:
+                    vmin = V[cand[0]]
+                    for c in range(1, k):
+                        if V[cand[c]] < vmin:
+                            vmin = V[cand[c]]
+                    if vmin < 0.0:                    # some marking in view
+                        nmin = 0
+                        for c in range(k):
+                            if V[cand[c]] == vmin:
+                                cdir[nmin], cand[nmin] = cdir[c], cand[c]
+                                nmin += 1
+                pick = min(int(f * nmin), nmin - 1)
+                site[a] = cand[pick]
+                heading[a] = cdir[pick]
+                continue
             if feedback:
                 vmin = V[cand[0]]
                 for c in range(1, k):
@@ -593,7 +668,8 @@ class LatticeModel:
             m = min(chunk, n - done)
             u = self._rng.random((m, N))
             _walk(self.V, self.visit_counts, self.site, self.heading, self.nbr, self._turns,
-                  u, p.theta, p.feedback, p.q, decay, p.saturation)
+                  u, p.theta, p.feedback, p.q, decay, p.saturation, p.rule == "paper",
+                  p.p_random)
             done += m
         self.t += n
         return self

@@ -1,6 +1,6 @@
 """Measurements of collective phenomena: order parameters, counts, flows.
 
-Definitions follow shared/research/physics.md section 6; each function states its own.
+Definitions follow docs/physics.md, Measures; each function states its own.
 """
 from __future__ import annotations
 

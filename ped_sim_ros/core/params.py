@@ -9,7 +9,7 @@ Sources
         Phys. Rev. E 51, 4282 (1995): the parameter values of the elliptical
         specification (V0, sigma, U0, R, tau, 2phi, c, 1.3 v0, N(1.34, 0.26^2)).
         The seed paper gives no numbers; all implementations of HM95 we read agree on
-        these values (see shared/research/physics.md, table 2.2).
+        these values (docs/physics.md, Parameters).
 [P]     Our own choice, with the reason next to it.
 """
 from __future__ import annotations

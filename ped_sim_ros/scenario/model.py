@@ -183,4 +183,10 @@ def summary(s: Scenario) -> str:
         v = getattr(s, label)
         if v:
             lines.append(f"{label}: {show(v, 200)}")
+    if s.model == "active_walker":
+        from ped_sim_ros.core.lattice import LatticeParams, extensions
+        ext = extensions(LatticeParams.from_dict(s.lattice))
+        lines.append("lattice model: " + ("only the paper's rules" if not ext else
+                                          f"{len(ext)} extension(s) of [HMS94]:"))
+        lines += [f"  {e}" for e in ext]
     return "\n".join(lines)

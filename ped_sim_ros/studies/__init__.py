@@ -8,6 +8,6 @@ on the package ``way_systems``) and ``nondirected`` (the lattice model's D sweep
 sets), ``criteria`` (pass criteria), ``stats``, ``figures``, ``executor`` (where the
 runs go: local processes or a Dask cluster), ``progress``, ``registry`` (experiments by
 name), ``page`` (markdown) and ``results`` (JSON). Formulas, sources and the
-provisional suite: shared/research/physics.md sections 5-7 ([HMS94] = the paper,
+provisional suite: docs/physics.md (Empirical anchors, Measures, Validation) ([HMS94] = the paper,
 [HM95] = Helbing & Molnar 1995, Weidmann 1993, Seyfried et al. 2009, ...).
 """

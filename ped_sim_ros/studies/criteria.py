@@ -1,4 +1,4 @@
-"""Pass criteria of the experiments and the parameter search (physics.md section 7, with
+"""Pass criteria of the experiments and the parameter search (docs/physics.md, Validation, with
 the changes argued in docs/results.md). They judge a parameter set; the tests
 (test/test_phenomena.py) use shorter runs with their own, spread-based thresholds.
 """
@@ -9,5 +9,5 @@ DOOR_MIN_REVERSALS = 2
 DOOR_MAX_Z = -2.0       # runs test z, mean over seeds (clustered passings)
 ROUND_MIN_RATIO = 0.8   # correlation time of Omega / dwell time; controls <= 0.51
 FD_MAX_ERR = 0.20       # |v / v_Weidmann - 1| for nominal densities <= 1.5 /m^2
-FD_MAX_ERR_HIGH = 0.35  # ... at 2 /m^2 (soft potential, physics.md 8.8)
+FD_MAX_ERR_HIGH = 0.35  # ... at 2 /m^2 (soft potential, docs/physics.md, Limits)
 BN_RANGE = (1.2, 2.0)   # specific flow J/b, persons/(m s), at b = 1.2 and 2.0 m

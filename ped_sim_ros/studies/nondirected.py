@@ -368,12 +368,45 @@ def run_lattice_scenario(scenario=None, picture=None, seed: int | None = None,
     return out
 
 
+# --------------------------------------------------------------------------- paper rule
+#: p_random of the paper-rule sweep (share of random steps)
+P_RANDOM = (0.05, 0.1, 0.2, 0.35, 0.5, 0.8, 1.0)
+
+
+def sweep_paper_rule(params: LatticeParams, p_values=P_RANDOM, seeds=3,
+                     executor: Executor | None = None) -> dict:
+    """The paper's own model: its verbal choice rule (``rule: paper``), linear
+    production (no saturation) and a lattice with edges (reflecting boundary), the Fig.
+    5 set-up otherwise; trail statistics against the share of random steps p_random,
+    and the no-feedback control."""
+    base = params.replace(rule="paper", saturation=0.0, boundary="reflecting")
+    seeds = [base.seed + s for s in range(int(seeds))]
+    jobs = [base.replace(p_random=float(pr), seed=s) for pr in p_values for s in seeds]
+    jobs += [base.replace(feedback=False, seed=s) for s in seeds]
+    with opened(executor) as ex:
+        stats = ex.map(lattice_statistics, jobs, "paper-rule")
+    rows = []
+    for i, pr in enumerate(p_values):
+        st = stats[i * len(seeds):(i + 1) * len(seeds)]
+        rows.append({"p_random": float(pr), **{k: _mean_sd([x[k] for x in st])
+                                               for k in ("top5_share", "coverage",
+                                                         "n_segments")}})
+    ctrl = stats[len(p_values) * len(seeds):]
+    return {"params": base.as_dict(), "seeds": seeds, "rows": rows,
+            "control": {k: _mean_sd([x[k] for x in ctrl])
+                        for k in ("top5_share", "coverage", "n_segments")}}
+
+
 # --------------------------------------------------------------------------- experiment
 def exp_nondirected(seeds: int = 3, out: str | None = None,
                     executor: Executor | None = None) -> dict:
     """Non-directed active walkers on the lattice ([HMS94] Fig. 5): ``sweep_D`` of the
-    bundled scenario, trail statistics against D, D_crit measured vs theory."""
+    bundled scenario (Boltzmann rule, saturation, periodic: extensions), trail
+    statistics against D, D_crit measured vs theory; and the paper's own rule
+    (``sweep_paper_rule``)."""
     res = sweep_D(lattice_params_from_scenario(None), None, seeds, executor)
+    res["paper_rule"] = sweep_paper_rule(lattice_params_from_scenario(None), P_RANDOM,
+                                         seeds, executor)
     figs = []
     if out:
         os.makedirs(out, exist_ok=True)

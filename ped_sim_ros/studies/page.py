@@ -227,7 +227,7 @@ a jittered lattice at their desired speeds (N(1.34, 0.26²) truncated to [0.5, 2
 density and speed measured in the strip 1 m off the walls (the walls keep walkers away
 from them, so the global density understates the crowding), samples every 1 s over
 30–90 s, {r['seeds']} seeds per density. Reference: Weidmann's curve in Kladek form,
-v(ρ) = 1.34 {{1 − exp[−1.913 (1/ρ − 1/5.4)]}} m/s (physics.md §5), evaluated at the
+v(ρ) = 1.34 {{1 − exp[−1.913 (1/ρ − 1/5.4)]}} m/s (docs/physics.md, Empirical anchors), evaluated at the
 measured density.
 
 {_img(r, out)}
@@ -235,7 +235,7 @@ measured density.
 {sep}
 {chr(10).join(lines)}
 
-Criteria (physics.md E1): speed decreasing; |v/v_W − 1| ≤ 20 % up to 1.5 /m², ≤ 35 % above.
+Criteria (docs/physics.md, Validation E1): speed decreasing; |v/v_W − 1| ≤ 20 % up to 1.5 /m², ≤ 35 % above.
 {ver}
 
 The elliptical potential of Eq7 points along the walking direction, so in a
@@ -243,7 +243,7 @@ unidirectional stream a walker is pushed *forward* by the one behind as much as 
 held back by the one ahead; with short ellipses (0.4 s) the speed hardly drops with
 density. Longer ellipses, a stronger repulsion and a weaker weight of influences from
 behind (c) restore the drop. Above about 2 /m² the soft potential lets walkers
-overlap and the stream becomes unstable (physics.md §8.8): not a regime this model is
+overlap and the stream becomes unstable (docs/physics.md, Limits of the model): not a regime this model is
 meant for.
 """
 
@@ -268,7 +268,7 @@ def md_bottleneck(r, out):
 (`metrics.steady_flow`; "clogged" = fewer than 80 % passed in 120 s), {r['seeds']} seeds.
 Reference: specific flow about {r['reference_range'][0]}–{r['reference_range'][1]}
 persons/(m s) and flow linear in width (Seyfried et al. 2009 ~1.9 /(m s) for
-b ≈ 0.8–1.2 m [value from recollection, physics.md §6]; Kretz et al. 2006; Liao et al.
+b ≈ 0.8–1.2 m [value from recollection, docs/physics.md, Empirical anchors]; Kretz et al. 2006; Liao et al.
 2014: linear up to 5 m).
 
 {_img(r, out)}
@@ -417,14 +417,25 @@ def md_nondirected(r, out):
         f"{st['coverage']['mean'][i]:.3f} |" for i, (d, x) in enumerate(zip(r["D"], r["D_over_Dcrit"])))
     c = r["control"]
     p = r["params"]
+    n_bar = p["n_walkers"] / (p["size"][0] * p["size"][1])
+    nqt = n_bar * p["q"] * p["T"] / p["gamma"]
+    sat = p.get("saturation") or 0.0
+    ref = (f"D_crit = n̄ q T / γ = {nqt:.3g} without saturation; with the saturation "
+           f"V_max = {sat:g}, s = n̄ q T / V_max = {n_bar * p['q'] * p['T'] / sat:.3g}: "
+           f"D_crit = n̄ q T / [γ (1 + s)²] = {r['d_crit_theory']:.3g}" if sat > 0 else
+           f"D_crit = n̄ q T / γ = {r['d_crit_theory']:.3g}")
     return f"""## Non-directed trails (paper Fig. 5)
 
 `nondirected.sweep_D` on config/nondirected.yaml: {p['n_walkers']} walkers on a
 {p['size'][0]} x {p['size'][1]} triangular lattice, {p['steps']} steps, q = {p['q']:g},
 T = {p['T']:g}, γ = {p['gamma']:g}, {r['n_seeds']} seeds; control without feedback.
-Reference: linear stability, D_crit = n̄ q T / γ = {r['d_crit_theory']:.3g}
-(physics.md §4); the paper: "the density of trails increases with D, and above a critical
-value no distinct trails".
+This run uses three extensions of the paper (docs/nondirected.md): the Boltzmann
+choice rule (`rule: {p.get('rule', 'boltzmann')}`), the saturation V_max
+(`saturation: {sat:g}`; the paper's production is linear) and the periodic boundary
+(`boundary: {p['boundary']}`). The paper's own rule is in the second table.
+Reference: linear stability (docs/physics.md, "Non-directed trails"), {ref}; the
+paper: "the density of trails increases with D, and above a critical value no distinct
+trails".
 
 {_img(r, out)}
 | D | D / D_crit | top-5 % share | coverage |
@@ -436,6 +447,30 @@ Measured D_crit (half-way crossing of the top-5 % share): {_f(r['d_crit_measured
 (ratio to theory {_f(r['ratio_measured_theory'])}); from the fluctuations above D_crit:
 {_f(r.get('d_crit_fluctuation'), 3)} (ratio {_f(r.get('ratio_fluctuation_theory'))}).
 Details: docs/nondirected.md.
+{_md_paper_rule(r.get('paper_rule'))}"""
+
+
+def _md_paper_rule(pr) -> str:
+    if not pr:
+        return ""
+    lines = "\n".join(
+        f"| {row['p_random']:g} | {row['top5_share']['mean']:.3f} ± {row['top5_share']['sd']:.3f}"
+        f" | {row['coverage']['mean']:.3f} | {row['n_segments']['mean']:.1f} |"
+        for row in pr["rows"])
+    c = pr["control"]
+    return f"""
+### The paper's rule (`rule: paper`)
+
+The walkers step "towards the strongest marking, but, due to the fluctuations, with a
+certain probability [...] make a random decision": with probability p_random a random
+site of the view, else the most strongly marked one. Linear production (no saturation),
+a lattice with edges (`boundary: reflecting`), the same walkers, lattice and steps,
+{len(pr['seeds'])} seeds. The share of random steps plays the part of D.
+
+| p_random | top-5 % share | coverage | trail segments |
+|---|---|---|---|
+{lines}
+| control (no feedback) | {c['top5_share']['mean']:.3f} ± {c['top5_share']['sd']:.3f} | {c['coverage']['mean']:.3f} | {c['n_segments']['mean']:.1f} |
 """
 
 
@@ -535,7 +570,7 @@ rerun it) on {datetime.date.today().isoformat()}, commit {_git_commit()},
 Each section: the figure, the measured numbers, the reference and its source, the
 parameter set. Code: `ped_sim_ros/studies/` (one module per experiment: runs, controls,
 figures), `ped_sim_ros/core/metrics.py` (order parameters), `test/test_phenomena.py` (the
-same phenomena as short tests with thresholds). Formulas and sources: physics.md
+same phenomena as short tests with thresholds). Formulas and sources: docs/physics.md
 sections 5–7 in the project notes.
 
 ## Parameter sets
