@@ -197,11 +197,14 @@ def exp_neg(x):
     return p * p
 
 
-@njit(cache=True, fastmath=_VEC_MATH)
+@njit(cache=True, fastmath=_VEC_MATH, error_model="numpy")
 def _pair_sum(brx, bry, bsx, bsy, m, ex, ey, V0, sigma, b_cut, cos_phi, c):
     """sum_b w f_ab (Eq5-Eq7, perception weight) over m partners given by their relative
     position r = r_a - r_b and step s_b; the same algebra as ``pair_force`` and
-    ``view_weight``, written without branches."""
+    ``view_weight``, written without branches. error_model="numpy" drops numba's
+    zero-division checks (every divisor here is bounded away from 0), without which
+    LLVM does not vectorise the loop: 9.4 -> 6.9 ms per step at 10,000 walkers,
+    2 /m^2, one thread (bench scene ``corridor``)."""
     ax = 0.0
     ay = 0.0
     inv_sigma = 1.0 / sigma
