@@ -18,16 +18,12 @@ world:
     - [[40, 22], [22, 22], [22, 40]]
     - [[18, 40], [18, 22], [0, 22]]
 social_force:
-  # This scenario names its own set (docs/results.md "One parameter set"): [HM95] with
-  # the 0.4 s step time of later implementations, the only set found in which the
-  # rotation in the crossing outlives the walkers that make it (correlation time of
-  # Omega / dwell time 1.5, 4 seeds; <= 0.49 without repulsion or with only two flows).
-  # With the calibrated set of lanes.yaml (step_time 0.8 s, V0 2.5) the ratio is 0.17
-  # and twice as many walkers pile up in this crossing at this inflow.
-  step_time: 0.4   # s, ellipse step of Eq7
-  V0: 2.1          # the [HM95] values, spelled out so that a change of the package
-  c: 0.5           # defaults does not change this scenario
-  R: 0.2
+  # This scenario names its own set: the package defaults give no roundabouts here
+  # (correlation time of Omega / dwell time 0.15, 4 seeds, 600 s; docs/results.md "One
+  # parameter set" says why). [HM95] with the 0.4 s ellipse step of later
+  # implementations gives them (8 seeds: median 1.29, mean 1.40; without repulsion
+  # 0.48, with two flows 0.42), but its dense crowds walk far faster than Weidmann's.
+  preset: hm95_step04
 flows:
   - name: east
     source: {rect: [0.5, 18.5, 3, 21.5]}

@@ -18,8 +18,7 @@ world:
     # an octagonal pillar, radius 0.6 m, centred at (15, 3)
     - [[15.6, 3.0], [15.424, 3.424], [15.0, 3.6], [14.576, 3.424],
        [14.4, 3.0], [14.576, 2.576], [15.0, 2.4], [15.424, 2.576]]
-social_force:
-  step_time: 0.4   # lanes appear at 0.4 s, not at the [HM95] 2 s (docs/physics.md, Parameters: the step time)
+social_force: {}   # the package defaults (docs/results.md, "One parameter set")
 flows:
   - name: east
     source: {rect: [0.3, 0.5, 2, 5.5]}

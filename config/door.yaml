@@ -14,15 +14,11 @@ world:
     - [[0, 0], [20, 0], [20, 10], [0, 10], [0, 0]]   # outer walls
     - [[10, 0], [10, 4.5]]                           # partition below the door
     - [[10, 5.5], [10, 10]]                          # partition above the door
-social_force:
-  # The calibrated set, as in lanes.yaml (docs/results.md "One parameter set"): the 1 m
-  # door is passed in bursts of one direction (runs-test z -4.8, 17 reversals in
-  # 120 s, 4 seeds); a 3 m door is passed both ways at once (z -1.1). With the [HM95]
-  # step time of 2 s only ~24 walkers pass and their order is random (z ~ 0).
-  step_time: 0.8
-  V0: 2.5
-  c: 0.3
-  R: 0.1
+social_force: {}
+  # The package defaults, as in lanes.yaml: the 1 m door is passed in bursts of one
+  # direction (runs-test z -4.0, 21 reversals, 78 passings in 120 s, 4 seeds); a 3 m
+  # door both ways at once (z -0.4). With the paper's ellipse axis (ellipse_axis:
+  # desired) and with the [HM95] values fewer walkers pass (docs/results.md).
 flows:
   - name: to_right
     source: {rect: [0.5, 0.5, 9.5, 9.5]}       # the left room, 0.5 m off its walls

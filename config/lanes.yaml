@@ -14,16 +14,12 @@ world:
   walls:
     - [[0, 0], [50, 0]]
     - [[0, 10], [50, 10]]
-social_force:
-  # The calibrated set of docs/results.md ("One parameter set"): [HM95] values except
-  # these four. With them this corridor forms lanes (band index Y 0.57, Rex-Loewen
-  # Phi 0.35 over 60-180 s, 4 seeds; no-repulsion control Y 0.32, Phi 0.09), the door
-  # scenario oscillates and the speeds follow Weidmann's curve within 20 % up to
-  # 1.75 /m^2. With the [HM95] step time of 2 s there are no lanes (Y 0.36, Phi 0.12).
-  step_time: 0.8   # s, ellipse step of Eq7 (s_b = v_b * step_time), not the integration step
-  V0: 2.5          # m^2/s^2, pedestrian repulsion (HM95: 2.1)
-  c: 0.3           # weight of influences from behind (HM95: 0.5)
-  R: 0.1           # m, range of the wall repulsion (HM95: 0.2)
+social_force: {}
+  # The package defaults (the set chosen by the search of docs/results.md, "One
+  # parameter set"; sim_node's defaults too). With them this corridor forms lanes:
+  # band index Y 0.54, Rex-Loewen Phi 0.33 over 60-180 s, 4 seeds (criteria 0.5 / 0.3;
+  # no-repulsion control 0.33 / 0.09). With the [HM95] values (preset: hm95, step time
+  # 2 s) there are no lanes (0.39 / 0.16).
 flows:
   - name: east
     # The whole corridor, 0.3 m off the walls (the wall force there is

@@ -10,8 +10,7 @@ duration: 120
 model: social_force
 world:
   map: maps/room.yaml        # relative to this file
-social_force:
-  step_time: 0.4   # as in the other bundled scenarios (docs/physics.md, Parameters: the step time)
+social_force: {}   # the package defaults, as in the other bundled scenarios
 flows:
   - name: to_right
     source: {rect: [0.5, 0.5, 9.4, 9.5]}

@@ -27,7 +27,10 @@ duration: 1500   # ~6 T: the way system settles in 2-3 T
 model: social_force
 world:
   bounds: [0, 0, 42, 42]   # corners 6 m inside; no walls
-social_force:
+social_force:   # the set this study was measured with (docs/trails.md)
+  preset: hm95
+  ellipse_axis: velocity
+  noise: 0
   step_time: 2   # HM95: the footprint ellipse reaches v * 2 s ahead
 trail:
   enabled: true

@@ -3,7 +3,7 @@
 # Each entry is one Poisson flow (0.1 walkers/s) per destination among the other
 # two; walkers appear within 1 m of their corner and leave 2 m before the
 # destination's. Trails: footprints Q_a = -q V_a{b} (prod) of range sigma = 1 m,
-# durability T = 400 s, q = 0.012 1/s (the sweep collapses from q ~ 0.016;
+# durability T = 400 s, q = 0.008 1/s (1 of 3 seeds collapses at q = 0.012;
 # docs/trails.md). Direct way system 3a = 90 m, minimal (Steiner star)
 # sqrt(3) a = 52 m. Run: python -m ped_sim_ros.studies.way_systems run
 # config/triangle.yaml --picture tri.png   (or: ped-sim run config/triangle.yaml
@@ -17,17 +17,20 @@
 name: triangle
 description: >
   Way system between 3 entry points at the corners of a triangle of side 30 m; 0.1
-  walkers/s for each of the 6 ordered pairs; trails with q = 0.012 1/s, T = 400 s.
+  walkers/s for each of the 6 ordered pairs; trails with q = 0.008 1/s, T = 400 s.
 seed: 1
 duration: 2500   # ~6 T: the way system settles in 2-3 T
 model: social_force
 world:
   bounds: [0, 0, 42, 37.981]   # corners 6 m inside; no walls
-social_force:
+social_force:   # the set this study was measured with (docs/trails.md)
+  preset: hm95
+  ellipse_axis: velocity
+  noise: 0
   step_time: 2   # HM95: the footprint ellipse reaches v * 2 s ahead
 trail:
   enabled: true
-  q: 0.012          # 1/s, strength of new footprints (prod)
+  q: 0.008          # 1/s, strength of new footprints (prod)
   T: 400            # s, durability (diffgl)
   sigma: 1          # m, footprint range (the repulsion's 0.3 m: no way system forms)
   cutoff: 5         # m, stamps cut at b = 5 sigma

@@ -174,8 +174,8 @@ def test_map_outline_corner_is_the_drawn_corner():
     data[4:8, 4:8] = 100                              # the square [2, 4] x [2, 4] m
     occ = OccupancyMap(data, res, (0.0, 0.0, 0.0))
     pts = np.vstack([ring((2, 2), 0.3, 90), ring((4, 4), 0.6, 90), ring((3, 2), 0.4, 90)])
-    sim = Simulation((0, 0, 6, 6), occupancy=occ, params=SocialForceParams(step_time=0.0),
-                     seed=0)
+    sim = Simulation((0, 0, 6, 6), occupancy=occ,
+                     params=SocialForceParams(step_time=0.0, U0=U0, R=R), seed=0)
     route = sim.add_route([sim.add_destination(direction=(1, 0))])
     grid = []
     for p in pts:

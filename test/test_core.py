@@ -191,7 +191,7 @@ def test_cell_list_matches_all_pairs_within_documented_cutoff_error():
     """The cell list finds every pair with b <= cutoff: compare with a brute-force sum
     over all pairs; the difference per walker is bounded by the neglected pairs, each at
     most (V0/sigma) e^{-b_c/sigma} |grad b| (forces.cutoff_force_error)."""
-    p = SocialForceParams(step_time=0.4)
+    p = SocialForceParams.preset("hm95", step_time=0.4, ellipse_axis="velocity")
     sim = Simulation((0, 0, 20, 20), params=p, seed=4)
     d = sim.add_destination(direction=(1, 0))
     rng = np.random.default_rng(0)
@@ -225,8 +225,8 @@ def test_cell_list_matches_all_pairs_within_documented_cutoff_error():
 
 
 def test_periodic_corridor_wraps_and_interacts_across_the_seam():
-    sim = Simulation((0, 0, 20, 4), periodic_x=True, params=SocialForceParams(step_time=0.0),
-                     seed=0)
+    sim = Simulation((0, 0, 20, 4), periodic_x=True,
+                     params=SocialForceParams.preset("hm95", step_time=0.0), seed=0)
     d = sim.add_destination(direction=(1, 0))
     r = sim.add_route([d])
     sim.add_walkers([[19.8, 2.0], [0.2, 2.0]], r, v0=1.0)
@@ -244,7 +244,7 @@ def test_periodic_corridor_wraps_and_interacts_across_the_seam():
 def test_wall_force_matches_eq4():
     """U0/R exp(-d/R) = 50 exp(-5 d) m/s^2 with HM95 values, pointing away from the wall."""
     sim = Simulation((0, -5, 10, 5), walls=[[[0, 0], [10, 0]]],
-                     params=SocialForceParams(step_time=0.0), seed=0)
+                     params=SocialForceParams.preset("hm95", step_time=0.0), seed=0)
     d = sim.add_destination(direction=(1, 0))
     sim.add_walkers([[5, 0.5]], sim.add_route([d]), v0=1.0, vel=[[1.0, 0.0]])
     acc = sim.compute_accelerations()
@@ -390,6 +390,9 @@ def test_presets_differ_from_hm95_as_documented():
         step_time=0.4, ellipse_axis="velocity")
     assert SocialForceParams.preset("calibrated", tau=0.6) == hm95.replace(
         step_time=0.8, V0=2.5, c=0.3, R=0.1, tau=0.6, ellipse_axis="velocity")
+    # the defaults are the search's set: [HM95] but four values, with fluctuations
+    assert SocialForceParams() == hm95.replace(step_time=0.8, V0=2.5, c=0.3, R=0.1,
+                                               ellipse_axis="velocity", noise=0.1)
     assert all(set(HM95) <= set(s) for s in PRESETS.values())
 
 

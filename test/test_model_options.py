@@ -69,7 +69,8 @@ def test_pair_kernel_uses_the_same_limit():
     """The vectorised pair loop of the simulation (not only the scalar law): walker a
     1e-6 m beside the middle of b's focal segment feels 7.0 m/s^2 (V0/sigma times
     |s| / (2 sqrt(u (|s| - u))) = 1 at the middle)."""
-    p = SocialForceParams(step_time=2.0, c=1.0)          # c = 1: no perception weight
+    p = SocialForceParams.preset("hm95", step_time=2.0, c=1.0,   # c = 1: no perception
+                                 ellipse_axis="velocity")       # weight; V0/sigma = 7
     sim = Simulation((-10, -10, 10, 10), params=p, seed=0, parallel=False)
     route_a = sim.add_route([sim.add_destination(direction=(0, 1))])
     route_b = sim.add_route([sim.add_destination(direction=(1, 0))])
@@ -124,10 +125,11 @@ def test_ellipse_axis_from_a_scenario_file(tmp_path):
 
 
 # --------------------------------------------------------------------------- Eq1 noise
-def head_on(noise: float, seed: int, T: float = 30.0):
-    """Two walkers 10 m apart walking exactly at each other (same line, same speed).
-    Returns (time at which they have passed, closest distance); time None if not."""
-    p = SocialForceParams(noise=noise)
+def head_on(noise: float, seed: int, T: float = 30.0, params=None):
+    """Two walkers 10 m apart walking exactly at each other (same line, same speed),
+    with the defaults (or ``params``) and fluctuations ``noise``. Returns (time at which
+    they have passed, closest distance); time None if not."""
+    p = (params or SocialForceParams()).replace(noise=noise)
     sim = Simulation((-20, -10, 20, 10), params=p, seed=seed, parallel=False)
     de = sim.add_route([sim.add_destination(direction=(1, 0))])
     dw = sim.add_route([sim.add_destination(direction=(-1, 0))])
@@ -147,8 +149,9 @@ def head_on(noise: float, seed: int, T: float = 30.0):
 def test_head_on_pair_passes_with_the_default_fluctuations(seed):
     """With the default fluctuation strength the pair passes: without interaction they
     would be 1 m past each other after 11 m / 2.68 m/s = 4.1 s; we allow 10 s (the
-    dodge costs ~0.3 s in the runs measured, 4.2-4.5 s for seeds 0-3). They keep
-    apart while passing: closest centre distance > 0.2 m."""
+    dodge costs ~0.3 s in the runs measured: 4.3-4.4 s for seeds 0-4 with the package
+    defaults, 4.2-4.5 s with the [HM95] values). They keep apart while passing:
+    closest centre distance > 0.2 m (measured 0.47-0.54 m)."""
     assert SocialForceParams().noise > 0
     t, closest = head_on(SocialForceParams().noise, seed)
     assert t is not None and t < 10.0, (t, closest)
@@ -157,6 +160,9 @@ def test_head_on_pair_passes_with_the_default_fluctuations(seed):
 
 def test_head_on_pair_deadlocks_without_fluctuations():
     """The control: with no fluctuations the exact symmetry is never broken; the two
-    stand 0.29 m apart for ever (30 s here), as issue 14 reports."""
+    stand still face to face for ever (30 s here): 0.34 m apart with the package
+    defaults, 0.29 m with the [HM95] values, as issue 14 reports."""
     t, closest = head_on(0.0, 0)
+    assert t is None and closest == pytest.approx(0.34, abs=0.02)
+    t, closest = head_on(0.0, 0, params=SocialForceParams.preset("hm95"))
     assert t is None and closest == pytest.approx(0.29, abs=0.02)

@@ -22,7 +22,7 @@ from ped_sim_ros.studies.executor import Executor
 from ped_sim_ros.studies.fundamental import fd_run
 from ped_sim_ros.studies.lanes import lanes_run
 from ped_sim_ros.studies.scenes import scenario_params
-from ped_sim_ros.studies.sets import CALIBRATED, HM95, HM95_STEP04, make_params
+from ped_sim_ros.studies.sets import DEFAULT, HM95, HM95_STEP04, make_params
 
 
 # =========================================================================== metrics
@@ -98,12 +98,13 @@ def test_weidmann_values_of_the_reference_table():
 # =========================================================================== phenomena
 @pytest.mark.slow
 def test_lanes_form_in_counterflow_and_not_without_repulsion():
-    """[HMS94] Fig. 2 with config/lanes.yaml (calibrated set), 120 s, mean over 60-120 s.
+    """[HMS94] Fig. 2 with config/lanes.yaml (the package defaults), 120 s, mean over
+    60-120 s.
 
-    8 seeds: band index Y 0.51-0.65 (mean 0.56), Phi 0.29-0.46 (mean 0.34); V0 = 0
-    control Y 0.27-0.37, Phi 0.07-0.13. Thresholds on the mean of seeds 1-4: Y >= 0.47
-    and Phi >= 0.25 (the worst four of the 8 seeds average 0.53 / 0.31); each control
-    seed (1, 2) must stay below Y 0.4 and Phi 0.15 (its largest of 8: 0.37, 0.13)."""
+    8 seeds: band index Y 0.47-0.67 (mean 0.54), Phi 0.23-0.50 (mean 0.32); V0 = 0
+    control Y 0.29-0.38, Phi 0.07-0.12. Thresholds on the mean of seeds 1-4: Y >= 0.47
+    and Phi >= 0.24 (the worst four of the 8 seeds average 0.48 / 0.25); each control
+    seed (1, 2) must stay below Y 0.4 and Phi 0.15 (its largest of 8: 0.38, 0.12)."""
     p = scenario_params("lanes")
     runs = Executor().calls(lanes_run, [{"params": q, "seed": s, "duration": 120,
                                          "t_from": 60}
@@ -113,31 +114,32 @@ def test_lanes_form_in_counterflow_and_not_without_repulsion():
     Y = np.mean([r["Y_mean"] for r in runs[:4]])
     Phi = np.mean([r["Phi_mean"] for r in runs[:4]])
     ctrl = runs[4:]
-    assert Y >= 0.47 and Phi >= 0.25, (Y, Phi)
+    assert Y >= 0.47 and Phi >= 0.24, (Y, Phi)
     assert all(c["Y_mean"] < 0.4 and c["Phi_mean"] < 0.15 for c in ctrl), \
         [(c["Y_mean"], c["Phi_mean"]) for c in ctrl]
     assert Y - max(c["Y_mean"] for c in ctrl) >= 0.1
 
 
 def test_no_lanes_with_the_published_two_second_step():
-    """The finding behind the calibrated step time: with [HM95] and step_time 2 s the same
-    corridor does not sort (3 seeds x 180 s: Phi 0.11-0.12, Y 0.35; pilots <= 0.16).
-    Threshold Phi < 0.2, the lane test's lower bound, on seed 1 over 60-120 s."""
+    """The finding behind the default step time: with the [HM95] preset (step_time 2 s,
+    the paper's ellipse axis, no fluctuations) the same corridor does not sort: 8 seeds
+    x 120 s, Phi over 60-120 s 0.12-0.20. Threshold Phi < 0.24, the lane test's lower
+    bound, on seed 1 (0.196)."""
     r = lanes_run(make_params(HM95), 1, duration=120, t_from=60)
-    assert r["Phi_mean"] < 0.2, r["Phi_mean"]
+    assert r["Phi_mean"] < 0.24, r["Phi_mean"]
 
 
 @pytest.mark.slow
 def test_narrow_door_passed_in_bursts_wide_door_both_ways():
-    """[HMS94] Fig. 3 with config/door.yaml (1 m door, calibrated set), 120 s.
+    """[HMS94] Fig. 3 with config/door.yaml (1 m door, the package defaults), 120 s.
 
-    8 seeds at 1 m: 65-80 passings, 15-23 reversals, runs-test z -5.5 ... -3.3 (mean
-    -4.2); at 3 m: 100 passings, 39-61 reversals, z -2.2 ... +2.2 (mean -0.1, as for a
+    8 seeds at 1 m: 71-84 passings, 16-25 reversals, runs-test z -5.2 ... -2.9 (mean
+    -4.2); at 3 m: 100 passings, 45-56 reversals, z -1.0 ... +1.2 (mean 0.0, as for a
     random order). Seeds 1-4: at 1 m every seed >= 30 passings and >= 2 reversals
-    (docs/physics.md, Validation P2) and mean z <= -3 (worst four of the 8: -3.5; -2 is the 2-sigma
-    level of one run); at 3 m mean z > -1.5 (worst four of the 8: -1.1) and mean
-    bursts at least 1.3 times shorter than at 1 m (8 seeds: 1.6-2.5 vs 3.1-4.9
-    passings per burst; the worst four of each give 2.2 vs 3.3, ratio 1.5)."""
+    (docs/physics.md, Validation P2) and mean z <= -3 (worst four of the 8: -3.6; -2 is
+    the 2-sigma level of one run); at 3 m mean z > -1.5 (worst four of the 8: -0.6) and
+    mean bursts at least 1.3 times shorter than at 1 m (8 seeds: 1.8-2.2 vs 2.9-4.5
+    passings per burst; the worst four of each give 2.1 vs 3.3, ratio 1.6)."""
     p = scenario_params("door")
     runs = Executor().calls(door_run, [{"params": p, "seed": s, "width": w}
                                        for w in (1.0, 3.0) for s in (1, 2, 3, 4)])
@@ -153,32 +155,34 @@ def test_narrow_door_passed_in_bursts_wide_door_both_ways():
 
 @pytest.mark.slow
 def test_roundabout_rotation_outlives_the_walkers_that_make_it():
-    """[HMS94] Fig. 4 with config/crossing.yaml ([HM95], step_time 0.4 s, 0.8 walkers/s
-    per flow), 600 s: correlation time of Omega over the dwell time in the crossing.
+    """[HMS94] Fig. 4 with config/crossing.yaml (preset hm95_step04: [HM95] with the
+    0.4 s step time; the package defaults give no roundabouts, docs/results.md), 0.8
+    walkers/s per flow, 600 s: correlation time of Omega over the dwell time.
 
-    8 seeds: 0.86-2.68 (mean 1.45), 12-20 sign changes of the 10 s window mean; controls
-    (4 seeds each): V0 = 0 0.48-0.49, two flows 0.42-0.43 (0.29-0.66 at 300 s).
-    Thresholds: mean of seeds 1-3 >= 0.8 (worst three of the 8: 1.04), every seed above
-    0.6, the controls below 0.6, and the sense of rotation changes (>= 2 sign changes)."""
+    8 seeds: 0.55-2.97 (median 1.29, mean 1.40), 9-25 sign changes of the 10 s window
+    mean; controls (4 seeds each): V0 = 0 0.48-0.49, two flows 0.42-0.43. The ratio
+    varies a lot from seed to seed, so the threshold is on the median of seeds 1-5
+    (1.29) >= 0.8; the controls (seed 1) below 0.6, and the sense of rotation changes
+    (>= 2 sign changes in every run)."""
     p = scenario_params("crossing")
-    runs = Executor().calls(crossing_run, [{"params": p, "seed": s} for s in (1, 2, 3)] +
+    runs = Executor().calls(crossing_run, [{"params": p, "seed": s} for s in range(1, 6)] +
                             [{"params": p.replace(V0=0.0), "seed": 1},
                              {"params": p, "seed": 1, "flows": ["east", "north"]}])
-    main, no_rep, two = runs[:3], runs[3], runs[4]
+    main, no_rep, two = runs[:5], runs[5], runs[6]
     ratios = [r["ratio"] for r in main]
-    assert np.mean(ratios) >= 0.8 and min(ratios) > 0.6, ratios
+    assert np.median(ratios) >= 0.8, ratios
     assert no_rep["ratio"] < 0.6 and two["ratio"] < 0.6, (no_rep["ratio"], two["ratio"])
     assert min(r["sign_changes"] for r in main) >= 2
 
 
-def test_speeds_follow_weidmann_with_the_calibrated_set():
+def test_speeds_follow_weidmann_with_the_defaults():
     """Fundamental diagram, unidirectional periodic corridor 30 x 5 m, seed 1, 60 s
-    (mean over 20-60 s), calibrated set. 8 seeds: error vs Weidmann at the measured
-    density -4..+3 % (0.5 /m^2), +8..+12 % (1), +17..+19 % (1.5). Threshold 25 % (the
-    page's criterion is 20 % on longer runs) and speeds strictly decreasing. Contrast:
-    [HM95] with step_time 0.4 s is +84..+91 % at 1.5 /m^2 (8 seeds); it must stay > +50 %
-    (the reason the scenarios do not use it for speeds)."""
-    p = make_params(CALIBRATED)
+    (mean over 20-60 s), the package defaults. 8 seeds: error vs Weidmann at the
+    measured density -5..+4 % (0.5 /m^2), +6..+10 % (1), +16..+19 % (1.5). Threshold
+    25 % (the page's criterion is 20 % on longer runs) and speeds strictly decreasing.
+    Contrast: [HM95] with step_time 0.4 s is +84..+93 % at 1.5 /m^2 (8 seeds); it must
+    stay > +50 % (the reason the defaults do not use it)."""
+    p = make_params(DEFAULT)
     rows = [fd_run(p, 1, rho, duration=60, t_from=20) for rho in (0.5, 1.0, 1.5)]
     errs = [r["rel_err"] for r in rows]
     assert all(abs(e) <= 0.25 for e in errs), errs
@@ -190,13 +194,13 @@ def test_speeds_follow_weidmann_with_the_calibrated_set():
 
 @pytest.mark.slow
 def test_bottleneck_flow_is_linear_in_width_within_the_published_range():
-    """100 walkers leave a 10 x 10 m room through exits of 1.2-2.5 m (calibrated set),
-    seeds 1, 2. 8 seeds: J/b 1.21-1.38 (1.2 m), 1.28-1.59 (1.6 m), 1.37-1.64 (2 m),
-    1.40-1.64 (2.5 m) persons/(m s); R^2 of one seed's line J(b) 0.961-0.999.
+    """100 walkers leave a 10 x 10 m room through exits of 1.2-2.5 m (the package
+    defaults), seeds 1, 2. 8 seeds: J/b 1.26-1.47 (1.2 m), 1.37-1.60 (1.6 m), 1.46-1.61
+    (2 m), 1.41-1.66 (2.5 m) persons/(m s); R^2 of one seed's line J(b) 0.987-0.998.
     Thresholds: seed-mean J/b within [1.0, 1.8] at every width (published 1.2-2.0,
     Seyfried 2009, Liao 2014; margin for two seeds) and R^2 >= 0.95 of the line through
     the seed means."""
-    p = make_params(CALIBRATED)
+    p = make_params(DEFAULT)
     widths = (1.2, 1.6, 2.0, 2.5)
     runs = Executor().calls(bottleneck_run, [{"params": p, "seed": s, "width": w, "n": 100}
                                              for w in widths for s in (1, 2)])

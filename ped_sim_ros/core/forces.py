@@ -164,7 +164,8 @@ def cutoff_force_error(cutoff_b: float, V0: float, sigma: float) -> float:
 
     |grad b| >= 1 (b grows at least as fast as the distance across the ellipse), so this
     is the magnitude of the force at b = b_c along the minor axis; with the defaults
-    (b_c = 2 m) it is 0.0089 m/s^2, 0.3 % of the driving acceleration v0/tau = 2.7 m/s^2.
+    (b_c = 2 m, V0 = 2.5 m^2/s^2) it is 0.011 m/s^2, 0.4 % of the driving acceleration
+    v0/tau = 2.7 m/s^2 (0.0089 with HM95's V0 = 2.1).
     """
     return V0 / sigma * math.exp(-cutoff_b / sigma)
 

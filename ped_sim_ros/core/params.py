@@ -11,6 +11,11 @@ Sources
         The seed paper gives no numbers; all implementations of HM95 we read agree on
         these values (docs/physics.md, Parameters).
 [P]     Our own choice, with the reason next to it.
+[S]     The default set chosen by the search of issue 14 (``studies.default_search``,
+        docs/results.md "One parameter set"): the [HM95] values except step_time 0.8 s,
+        V0 = 2.5 m^2/s^2, c = 0.3, R = 0.1 m, with fluctuations 0.1 m/s^1.5; of the 141
+        sets judged it meets the most criteria (all but roundabouts) with the largest
+        margin. ``PRESETS["hm95"]`` keeps the published values.
 """
 from __future__ import annotations
 
@@ -68,7 +73,8 @@ ELLIPSE_AXES = ("velocity", "desired")
 
 @dataclass
 class SocialForceParams(_Validated):
-    """Elliptical specification of the social force model, [HMS94] Eq1-Eq9, values [HM95].
+    """Elliptical specification of the social force model, [HMS94] Eq1-Eq9; values [HM95]
+    except the four of the default set [S] (module docstring).
 
     dv/dt = (v0 e - v)/tau - grad_r [V_B + V_int] + fluctuations,     (Eq1, Eq3, Eq8)
     V_B(d) = U0 exp(-d/R),  V_beta(b) = V0 exp(-b/sigma),                (Eq4, Eq5)
@@ -77,8 +83,8 @@ class SocialForceParams(_Validated):
 
     tau: float = field(default=0.5, metadata=_meta(
         "s", "tau_alpha", "[HM95]", 0.01, 100.0, doc="relaxation time of the driving term (Eq3)"))
-    V0: float = field(default=2.1, metadata=_meta(
-        "m^2/s^2", "V^0_alpha_beta", "[HM95]", 0.0, 1e3,
+    V0: float = field(default=2.5, metadata=_meta(
+        "m^2/s^2", "V^0_alpha_beta", "[S] (HM95: 2.1)", 0.0, 1e3,
         doc="strength of the pedestrian repulsion potential (Eq5, Eq6)"))
     sigma: float = field(default=0.3, metadata=_meta(
         "m", "sigma", "[HM95]", 0.0, 10.0, lo_open=True,
@@ -86,18 +92,18 @@ class SocialForceParams(_Validated):
     U0: float = field(default=10.0, metadata=_meta(
         "m^2/s^2", "U^0_alpha_B", "[HM95]", 0.0, 1e4,
         doc="strength of the border repulsion potential (Eq4)"))
-    R: float = field(default=0.2, metadata=_meta(
-        "m", "R", "[HM95]", 0.0, 10.0, lo_open=True,
+    R: float = field(default=0.1, metadata=_meta(
+        "m", "R", "[S] (HM95: 0.2)", 0.0, 10.0, lo_open=True,
         doc="range of the border repulsion U(d) = U0 exp(-d/R)"))
-    step_time: float = field(default=2.0, metadata=_meta(
-        "s", "Delta t (Eq7)", "[HM95] 2 s; 0.4 s in later implementations", 0.0, 10.0,
+    step_time: float = field(default=0.8, metadata=_meta(
+        "s", "Delta t (Eq7)", "[S] (HM95: 2 s; 0.4 s in later implementations)", 0.0, 10.0,
         doc="time of one step in the ellipse of Eq7: s_beta = v_beta * step_time. Not the "
             "integration step. Scenarios may override it (docs/results.md)"))
     phi_deg: float = field(default=100.0, metadata=_meta(
         "deg", "phi (2phi = 200 deg)", "[HM95]", 0.0, 180.0,
         doc="half angle of the field of view; forces from outside it are weighted by c"))
-    c: float = field(default=0.5, metadata=_meta(
-        "1", "c", "[HM95]", 0.0, 1.0, doc="weight of influences from behind"))
+    c: float = field(default=0.3, metadata=_meta(
+        "1", "c", "[S] (HM95: 0.5)", 0.0, 1.0, doc="weight of influences from behind"))
     max_speed_factor: float = field(default=1.3, metadata=_meta(
         "1", "v_max / v0", "[HM95]", 1.0, 10.0, doc="speed cap v_max = 1.3 v0"))
     speed_mean: float = field(default=1.34, metadata=_meta(
@@ -113,9 +119,10 @@ class SocialForceParams(_Validated):
         "m/s", "", "[P] truncation: 3.3 sd above the mean", 0.0, 10.0, lo_open=True,
         doc="upper truncation of desired speeds"))
     noise: float = field(default=0.1, metadata=_meta(
-        "m/s^(3/2)", "sqrt(2 D_v)", "[P] sized in docs/physics.md (Fluctuations): no "
-        "published value; a free walker's velocity then varies by noise sqrt(tau/2) = "
-        "0.05 m/s per axis, a fifth of the spread of desired speeds (0.26 m/s, [HM95])",
+        "m/s^(3/2)", "sqrt(2 D_v)", "[P] sized in docs/physics.md (Fluctuations), kept by "
+        "[S]: no published value; a free walker's velocity then varies by noise "
+        "sqrt(tau/2) = 0.05 m/s per axis, a fifth of the spread of desired speeds "
+        "(0.26 m/s, [HM95])",
         0.0, 100.0,
         doc="strength of the white-noise fluctuation term of Eq1: dv += noise*sqrt(dt)*N(0,1) "
             "per axis, from the run's seeded generator; breaks exact ties such as two "
@@ -125,7 +132,8 @@ class SocialForceParams(_Validated):
         doc="pairs with semi-minor axis b > cutoff do not interact; the neglected force per "
             "pair is at most V0/sigma * exp(-cutoff/sigma)"))
     wall_cutoff: float = field(default=1.5, metadata=_meta(
-        "m", "d_c", "[P] U0/R exp(-1.5/0.2) = 0.028 m/s^2", 0.1, 20.0,
+        "m", "d_c", "[P] U0/R exp(-1.5/R) = 3e-5 m/s^2 (R = 0.1 m; 0.028 at HM95's 0.2 m)",
+        0.1, 20.0,
         doc="borders farther than this exert no force"))
     ellipse_axis: str = field(default="velocity", metadata={
         "unit": "", "symbol": "e_beta (Eq7)", "choices": ELLIPSE_AXES,
@@ -167,16 +175,18 @@ HM95 = {"tau": 0.5, "V0": 2.1, "sigma": 0.3, "U0": 10.0, "R": 0.2, "step_time": 
         "phi_deg": 100.0, "c": 0.5, "ellipse_axis": "desired", "noise": 0.0}
 
 #: Named social force parameter sets, the one source of them (docs/results.md, "One
-#: parameter set"):
+#: parameter set"); the defaults themselves are the search's choice [S]:
 #:  hm95        the published values of [HM95] (ellipse step time 2 s, Eq7 as written);
 #:  hm95_step04 [HM95] with the 0.4 s step time of later implementations
 #:              (svenkreiss/socialforce, PySocialForce) and their ellipse along the
 #:              velocity: lanes, door oscillations and roundabouts, but speeds far above
-#:              Weidmann's at density;
+#:              Weidmann's at density (+88 % at 1.5 /m^2);
 #:  calibrated  the best single set of the first parameter study: [HM95] with step time
 #:              0.8 s, V0 = 2.5 m^2/s^2, c = 0.3, R = 0.1 m, ellipse along the velocity,
-#:              no fluctuations; lanes, door oscillations, Weidmann's speeds and
-#:              bottleneck flows, not roundabouts.
+#:              no fluctuations: the default set without fluctuations (so two walkers
+#:              meeting exactly head-on deadlock).
+#: The defaults give no roundabouts; hm95_step04 does, most reliably of the sets tried
+#: (8 seeds: correlation time of Omega / dwell median 1.29), config/crossing.yaml uses it.
 PRESETS = {
     "hm95": HM95,
     "hm95_step04": {**HM95, "step_time": 0.4, "ellipse_axis": "velocity"},

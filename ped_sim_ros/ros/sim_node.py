@@ -109,8 +109,8 @@ PARAMETERS = (
     Declared("robot_pose_topics", STRING_ARRAY, "geometry_msgs/PoseStamped topics of "
              "robots (velocity from successive poses)"),
     Declared("robot_radius", 0.3, "body radius of a robot [m]", 0.0, 10.0),
-    Declared("robot_V0", 2.1, "strength of a robot's repulsion [m^2/s^2] (default: the "
-             "pedestrians' V0, HM95)", 0.0, 1000.0),
+    Declared("robot_V0", SocialForceParams().V0, "strength of a robot's repulsion "
+             "[m^2/s^2] (default: the pedestrians' default V0)", 0.0, 1000.0),
     Declared("robot_timeout", 1.0, "a robot silent for this long (wall s) stops "
              "repelling; 0 = never", 0.0, 1e6),
     Declared("model", "social_force", "social_force (Eq1-Eq9, optional trails) or "

@@ -12,7 +12,7 @@ from ped_sim_ros.studies.criteria import BN_RANGE
 from ped_sim_ros.studies.executor import Executor, opened
 from ped_sim_ros.studies.figures import new_figure, save
 from ped_sim_ros.studies.scenes import bottleneck_data, run_scene
-from ped_sim_ros.studies.sets import CALIBRATED, HM95, HM95_STEP04, make_params, params_summary
+from ped_sim_ros.studies.sets import PARAMETER_SETS, make_params, params_summary
 from ped_sim_ros.studies.stats import spread
 
 BN_WIDTHS = (0.8, 1.0, 1.2, 1.6, 2.0, 2.5)
@@ -76,8 +76,7 @@ def exp_bottleneck(seeds: int = 3, out: str | None = None, sets=None,
                    executor: Executor | None = None) -> dict:
     """Flow of 150 walkers out of a 10 x 10 m room through exits of several widths,
     per metre of width against the published range and linearity in width."""
-    sets = sets or {"calibrated": CALIBRATED, "HM95, step_time 0.4 s": HM95_STEP04,
-                    "HM95": HM95}
+    sets = sets or {k: PARAMETER_SETS[k] for k in PARAMETER_SETS}
     jobs = []
     for ov in sets.values():
         jobs += [{"params": make_params(ov), "seed": s, "width": w}

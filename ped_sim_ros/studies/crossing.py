@@ -14,7 +14,8 @@ from ped_sim_ros.studies.executor import Executor, opened
 from ped_sim_ros.studies.figures import new_figure, save, snapshot
 from ped_sim_ros.studies.scenes import (crossing_data, crossing_geometry, run_scene,
                                         scenario_dict, scenario_params)
-from ped_sim_ros.studies.sets import CALIBRATED, make_params, params_summary, set_name
+from ped_sim_ros.studies.sets import (CALIBRATED, make_params, params_summary, set_name,
+                                      variants)
 from ped_sim_ros.studies.stats import spread
 
 
@@ -98,6 +99,8 @@ def exp_crossing(seeds: int = 4, out: str | None = None,
              "control: V0 = 0": {"params": p.replace(V0=0.0)},
              "control: two flows (east, north)": {"params": p, "flows": ["east", "north"]},
              "four flows, calibrated set": {"params": make_params(CALIBRATED)}}
+    for name, q in variants(p).items():
+        conds[f"four flows, {name} set"] = {"params": q}
     jobs = [{**kw, "seed": s, "duration": duration} for kw in conds.values()
             for s in range(1, seeds + 1)]
     with opened(executor) as ex:
@@ -149,7 +152,11 @@ def _fig_crossing(res, conds, seeds, p, out):
         ax[1].plot([i - 0.25, i + 0.25], [np.mean(rr)] * 2, "k-")
     ax[1].axhline(ROUND_MIN_RATIO, color="k", ls=":", lw=1)
     ax[1].set_xticks(range(len(names)))
-    ax[1].set_xticklabels(["4 flows", "V0 = 0", "2 flows", "calibr."], fontsize=7)
+    short = {"four flows": "4 flows", "control: V0 = 0": "V0 = 0",
+             "control: two flows (east, north)": "2 flows",
+             "four flows, calibrated set": "calibr."}
+    ax[1].set_xticklabels([short.get(n, n.replace("four flows, ", "").replace(" set", ""))
+                           for n in names], fontsize=6, rotation=20)
     ax[1].set_ylabel("tau_Omega / dwell")
     ax[1].set_title("persistence of the rotation", fontsize=8)
     figs = [save(fig, out, "crossing.png")]

@@ -10,7 +10,7 @@ from ped_sim_ros.studies.criteria import DOOR_MAX_Z, DOOR_MIN_PASSINGS, DOOR_MIN
 from ped_sim_ros.studies.executor import Executor, opened
 from ped_sim_ros.studies.figures import new_figure, save, snapshot
 from ped_sim_ros.studies.scenes import door_data, run_scene, scenario_params
-from ped_sim_ros.studies.sets import params_summary, set_name
+from ped_sim_ros.studies.sets import params_summary, set_name, variants
 from ped_sim_ros.studies.stats import spread
 
 
@@ -59,9 +59,28 @@ def exp_door(seeds: int = 4, out: str | None = None, params: SocialForceParams |
     (1 m door) and the same rooms with wider doors; the control is the wide door, where
     the effect must vanish."""
     p = params or scenario_params("door")
+    var = variants(p)
     jobs = [{"params": p, "seed": s, "width": w} for w in widths for s in range(1, seeds + 1)]
+    jobs += [{"params": q, "seed": s, "width": w} for q in var.values() for w in (1.0, 3.0)
+             for s in range(1, seeds + 1)]
     with opened(executor) as ex:
         res = ex.calls(door_run, jobs, "door")
+    vres = res[len(widths) * seeds:]
+    res = res[:len(widths) * seeds]
+    var_out = {}
+    for i, (name, q) in enumerate(var.items()):
+        one = vres[(2 * i) * seeds:(2 * i + 1) * seeds]
+        three = vres[(2 * i + 1) * seeds:(2 * i + 2) * seeds]
+        v = {"params": params_summary(q), "passings": spread([r["n"] for r in one]),
+             "reversals": spread([r["reversals"] for r in one]),
+             "z": spread([r["z"] for r in one]), "z_3m": spread([r["z"] for r in three])}
+        v["verdict"] = {
+            f"1 m: passings >= {DOOR_MIN_PASSINGS}": v["passings"]["mean"] >= DOOR_MIN_PASSINGS,
+            f"1 m: reversals >= {DOOR_MIN_REVERSALS}":
+                v["reversals"]["mean"] >= DOOR_MIN_REVERSALS,
+            "1 m: mean z <= -2": v["z"]["mean"] <= DOOR_MAX_Z,
+            "3 m: z > -2 (no oscillation)": v["z_3m"]["mean"] > DOOR_MAX_Z}
+        var_out[name] = v
     by_w = []
     for i, w in enumerate(widths):
         rs = res[i * seeds:(i + 1) * seeds]
@@ -80,6 +99,7 @@ def exp_door(seeds: int = 4, out: str | None = None, params: SocialForceParams |
         "1 m: mean z <= -2": one["z"]["mean"] <= DOOR_MAX_Z,
         f"{wide['width']:g} m: z > -2 (no oscillation)": wide["z"]["mean"] > DOOR_MAX_Z}
     d = {"name": "door", "params": params_summary(p), "set": set_name(p), "seeds": seeds,
+         "variants": var_out,
          "duration_s": 120, "by_width": by_w, "verdict": verdict}
     d["figures"] = _fig_door(res, widths, seeds, by_w, p, out)
     return d

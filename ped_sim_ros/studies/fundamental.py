@@ -10,7 +10,7 @@ from ped_sim_ros.studies.criteria import FD_MAX_ERR, FD_MAX_ERR_HIGH
 from ped_sim_ros.studies.executor import Executor, opened
 from ped_sim_ros.studies.figures import new_figure, save
 from ped_sim_ros.studies.scenes import fd_corridor
-from ped_sim_ros.studies.sets import CALIBRATED, HM95, HM95_STEP04, make_params, params_summary
+from ped_sim_ros.studies.sets import PARAMETER_SETS, make_params, params_summary
 
 FD_DENSITIES = (0.25, 0.5, 0.75, 1.0, 1.25, 1.5, 1.75, 2.0)
 
@@ -63,23 +63,24 @@ def fd_curve(params: SocialForceParams, seeds: int = 2, densities=FD_DENSITIES,
 
 
 def fd_verdict(rows) -> dict:
-    low = [r for r in rows if r["density_nominal"] <= 1.5 + 1e-9]
+    """Speeds decreasing; within FD_MAX_ERR of Weidmann up to 2 /m^2 (issue 14), and the
+    looser FD_MAX_ERR_HIGH of the first study above 1.5 /m^2 for comparison."""
+    low = [r for r in rows if r["density_nominal"] <= 2.0 + 1e-9]
     high = [r for r in rows if r["density_nominal"] > 1.5 + 1e-9]
     sp = [r["speed"] for r in rows]
     return {"speed decreasing with density": all(a > b for a, b in zip(sp, sp[1:])),
-            f"|err| <= {FD_MAX_ERR:.0%} up to 1.5 /m^2":
+            f"|err| <= {FD_MAX_ERR:.0%} up to 2 /m^2":
                 all(abs(r["rel_err"]) <= FD_MAX_ERR for r in low),
-            f"|err| <= {FD_MAX_ERR_HIGH:.0%} above": all(abs(r["rel_err"]) <= FD_MAX_ERR_HIGH
-                                                          for r in high)}
+            f"|err| <= {FD_MAX_ERR_HIGH:.0%} above 1.5 /m^2":
+                all(abs(r["rel_err"]) <= FD_MAX_ERR_HIGH for r in high)}
 
 
-def exp_fundamental(seeds: int = 2, out: str | None = None, sets=None,
+def exp_fundamental(seeds: int = 4, out: str | None = None, sets=None,
                     executor: Executor | None = None) -> dict:
     """Speed against density in a periodic unidirectional corridor compared with
     Weidmann's curve (v0 = 1.34 m/s, gamma = 1.913 /m^2, rho_max = 5.4 /m^2) for the
-    parameter sets (default: calibrated first, then HM95 and HM95 with 0.4 s)."""
-    sets = sets or {"calibrated": CALIBRATED, "HM95": HM95,
-                    "HM95, step_time 0.4 s": HM95_STEP04}
+    parameter sets (default: ``sets.PARAMETER_SETS``, the package default first)."""
+    sets = sets or {k: PARAMETER_SETS[k] for k in PARAMETER_SETS}
     jobs = []
     for ov in sets.values():
         p = make_params(ov)

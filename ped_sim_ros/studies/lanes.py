@@ -10,7 +10,7 @@ from ped_sim_ros.studies.criteria import LANES_MIN_PHI, LANES_MIN_Y
 from ped_sim_ros.studies.executor import Executor, opened
 from ped_sim_ros.studies.figures import new_figure, save, snapshot
 from ped_sim_ros.studies.scenes import lanes_data, run_scene, scenario_params
-from ped_sim_ros.studies.sets import params_summary, set_name
+from ped_sim_ros.studies.sets import params_summary, set_name, variants
 from ped_sim_ros.studies.stats import spread
 
 
@@ -53,7 +53,10 @@ def exp_lanes(seeds: int = 4, out: str | None = None, params: SocialForceParams 
     dependence (normalised excess over the control at the same density)."""
     p = params or scenario_params("lanes")
     ctrl = p.replace(V0=0.0)
+    var = variants(p)
     jobs = [{"params": q, "seed": s} for q in (p, ctrl) for s in range(1, seeds + 1)]
+    jobs += [{"params": q, "seed": s} for q in var.values() for s in range(1, seeds + 1)]
+    nv = len(var) * seeds
     for rho in densities:
         ne = max(2, int(round(rho * 500 / 2)))
         for q in (p, ctrl):
@@ -62,8 +65,9 @@ def exp_lanes(seeds: int = 4, out: str | None = None, params: SocialForceParams 
     with opened(executor) as ex:
         res = ex.calls(lanes_run, jobs, "lanes")
     main, control = res[:seeds], res[seeds:2 * seeds]
+    vres = res[2 * seeds:2 * seeds + nv]
     dens = []
-    k = 2 * seeds
+    k = 2 * seeds + nv
     for rho in densities:
         a = res[k:k + density_seeds]
         b = res[k + density_seeds:k + 2 * density_seeds]
@@ -86,7 +90,15 @@ def exp_lanes(seeds: int = 4, out: str | None = None, params: SocialForceParams 
         "Phi >= 3 Phi_control": summ["Phi"]["mean"] >= 3 * summ["Phi_control"]["mean"],
         "every seed above every control seed (Y)":
             summ["Y"]["min"] > summ["Y_control"]["max"]}
+    var_out = {name: {"params": params_summary(q),
+                      "Y": spread([r["Y_mean"] for r in vres[i * seeds:(i + 1) * seeds]]),
+                      "Phi": spread([r["Phi_mean"] for r in vres[i * seeds:(i + 1) * seeds]])}
+               for i, (name, q) in enumerate(var.items())}
+    for v in var_out.values():
+        v["verdict"] = {"Y >= %.2f" % LANES_MIN_Y: v["Y"]["mean"] >= LANES_MIN_Y,
+                        "Phi >= %.2f" % LANES_MIN_PHI: v["Phi"]["mean"] >= LANES_MIN_PHI}
     out_d = {"name": "lanes", "params": params_summary(p), "set": set_name(p),
+             "variants": var_out,
              "seeds": seeds, "duration_s": 180, "window_s": [60, 180],
              "summary": summ, "verdict": verdict, "density_sweep": dens,
              "per_seed": [{k: r[k] for k in ("seed", "Y_mean", "Phi_mean", "Y0", "Phi0")}

@@ -13,6 +13,7 @@ import subprocess
 
 from ped_sim_ros.studies.bottleneck import BN_WIDTHS
 from ped_sim_ros.studies.fundamental import FD_DENSITIES
+from ped_sim_ros.studies.page_params import md_params
 from ped_sim_ros.studies.sets import CALIBRATED, PARAMETER_SETS
 
 
@@ -79,6 +80,7 @@ run with the pedestrian repulsion off (V0 = 0).
 | Rex–Löwen Φ | {_ms(s['Phi'])} | {_ms(s['Phi_control'])} | {_ms(s['Phi0'])} |
 
 (mean ± sd [min, max] over seeds.) Criteria: {_verdict(r['verdict'])}.
+{_variants_lanes(r)}
 Reference: the paper shows lanes "above a critical pedestrian density" (no numbers;
 HM95 gives snapshots only); the random-mixture level is the control's.
 
@@ -91,6 +93,38 @@ each against its own V0 = 0 control;
 {rows}
 
 {_lanes_density_reading(r['density_sweep'])}
+"""
+
+
+def _variants_lanes(r) -> str:
+    v = r.get("variants") or {}
+    if not v:
+        return ""
+    rows = "\n".join(f"| {n} ({x['params']['ellipse_axis']} axis) | {_ms(x['Y'])} | "
+                     f"{_ms(x['Phi'])} | {_yes(all(x['verdict'].values()))} |"
+                     for n, x in v.items())
+    return f"""
+The same corridor with the default set and both ellipse axes (same seeds):
+
+| set | band index Y | Rex–Löwen Φ | criteria met |
+|---|---|---|---|
+{rows}
+"""
+
+
+def _variants_door(r) -> str:
+    v = r.get("variants") or {}
+    if not v:
+        return ""
+    rows = "\n".join(f"| {n} ({x['params']['ellipse_axis']} axis) | {_ms(x['passings'], 1)} | "
+                     f"{_ms(x['reversals'], 1)} | {_ms(x['z'])} | {_ms(x['z_3m'])} | "
+                     f"{_yes(all(x['verdict'].values()))} |" for n, x in v.items())
+    return f"""
+The same rooms with the default set and both ellipse axes (same seeds):
+
+| set | 1 m: passings | 1 m: reversals | 1 m: z | 3 m: z | criteria met |
+|---|---|---|---|---|---|
+{rows}
 """
 
 
@@ -132,7 +166,9 @@ Control: the wide door, where both directions pass at once.
 |---|---|---|---|---|
 {rows}
 
-Criteria: {_verdict(r['verdict'])}. Reference: the paper's description ("the
+Criteria: {_verdict(r['verdict'])}.
+{_variants_door(r)}
+Reference: the paper's description ("the
 door is subsequently captured by pedestrians who intend to pass the door into the
 opposite direction ... the change of the passing direction may occur several times"); no
 published frequencies.
@@ -235,7 +271,8 @@ measured density.
 {sep}
 {chr(10).join(lines)}
 
-Criteria (docs/physics.md, Validation E1): speed decreasing; |v/v_W − 1| ≤ 20 % up to 1.5 /m², ≤ 35 % above.
+Criteria (docs/physics.md, Validation E1): speed decreasing; |v/v_W − 1| ≤ 20 % up to 2 /m²
+(the issue's bound; the first study allowed 35 % above 1.5 /m²).
 {ver}
 
 The elliptical potential of Eq7 points along the walking direction, so in a
@@ -285,83 +322,6 @@ facing a 0.8 m gap feels 2 x 50 e^(−2.5) m/s² backwards from the posts, more 
 driving v0/τ = 2.7 m/s²); a shorter wall range R shrinks b0. The slope is the flow per
 metre of *usable* width.
 """
-
-
-def md_params(r, out):
-    keys = ("lanes", "door", "roundabout", "weidmann", "bottleneck")
-    lines = []
-    for c in r["cards"]:
-        flags = " | ".join("**ok**" if c["ok"][k] else "–" for k in keys)
-        fd = " ".join(f"{100 * e:+.0f}" for e in c["fd_rel_err"])
-        bn = " / ".join(_f(v) for v in c["bn_specific"].values())
-        lines.append(
-            f"| {c['label']} | {flags} | {c['Y']:.2f} / {c['Phi']:.2f} | "
-            f"{c['door_passings']:.0f}, {c['door_reversals']:.0f}, {c['door_z_max']:+.1f} | "
-            f"{_f(c['crossing_ratio'])} | {fd} | {bn} |")
-    crit = "\n".join(f"- {k}: {v}" for k, v in r["criteria"].items())
-    allp = ", ".join(r["all_pass"]) or "none"
-    return f"""## One parameter set
-
-Every set below is run through all five checks ({r['seeds']} seeds each, the same
-scenarios as above, shorter statistics): lanes (lanes.yaml geometry), the 1 m door,
-roundabouts (crossing.yaml geometry, 600 s), Weidmann at 0.5, 1, 1.5, 2 /m², bottleneck
-at 1.2 and 2 m. Criteria:
-{crit}
-
-| set | lanes | door | roundabout | Weidmann | bottleneck | Y / Φ | door: passings, reversals, worst z | τ/dwell | speed error % at 0.5, 1, 1.5, 2 /m² | J/b at 1.2 / 2 m |
-|---|---|---|---|---|---|---|---|---|---|---|
-{chr(10).join(lines)}
-
-Sets passing all five: {allp}. Best single set (most checks passed, the calibrated
-one on a tie): **{r['best']}**.
-
-{_params_findings(r)}
-"""
-
-
-def _params_findings(r) -> str:
-    """The conclusions of the study, worded from the cards (nothing assumed)."""
-    cards = {c["label"]: c for c in r["cards"]}
-    hm = [c for c in r["cards"] if c["label"].startswith("HM95, step_time")]
-    keys = ("lanes", "door", "roundabout", "weidmann", "bottleneck")
-
-    def passing(k, cs):
-        return [f"{c['params']['step_time']:g} s" for c in cs if c["ok"][k]] or ["none"]
-    out = ["With the [HM95] values and only the ellipse step time varied, the checks pass at "
-           "these step times: " + "; ".join(f"{k}: {', '.join(passing(k, hm))}" for k in keys)
-           + "."]
-    both = [c for c in hm if c["ok"]["lanes"] and c["ok"]["weidmann"]]
-    out.append("No step time gives lanes and Weidmann's speeds together with the other "
-               "values at [HM95]." if not both else
-               "Step times giving lanes and Weidmann's speeds together: "
-               + ", ".join(f"{c['params']['step_time']:g} s" for c in both) + ".")
-    cal = cards.get("calibrated")
-    if cal:
-        good = [k for k in keys if cal["ok"][k]]
-        bad = [k for k in keys if not cal["ok"][k]]
-        out.append(f"The calibrated set passes {', '.join(good) or 'nothing'}"
-                   + (f" and fails {', '.join(bad)}." if bad else "."))
-        nb = [c for c in r["cards"] if c["label"].startswith("calibrated,")]
-        lost = [f"{c['label'][len('calibrated, '):]} loses "
-                f"{', '.join(k for k in keys if cal['ok'][k] and not c['ok'][k])}"
-                for c in nb if any(cal["ok"][k] and not c["ok"][k] for k in keys)]
-        if lost:
-            out.append("One change at a time from it: " + "; ".join(lost) + ".")
-    rb = [c for c in r["cards"] if c["ok"]["roundabout"]]
-    if rb:
-        out.append("Roundabout persistence is found with: " + ", ".join(
-            c["label"] for c in rb) + (" — none of which passes Weidmann." if not any(
-                c["ok"]["weidmann"] for c in rb) else "."))
-    out.append("Where no set serves all, each bundled scenario names its own "
-               "(`social_force:` section): lanes.yaml and door.yaml the calibrated set, "
-               "crossing.yaml [HM95] with 0.4 s. Mechanisms (interpretation): the "
-               "ellipse of Eq7 is stretched along the walking direction, so in a stream a "
-               "walker is pushed forward by the one behind nearly as much as the one ahead "
-               "holds it back; a stronger V0 and a smaller weight c of influences from "
-               "behind make speeds fall with density, and a shorter wall range R keeps "
-               "1 m doors and exits passable under the stronger repulsion. Longer "
-               "ellipses spoil the lateral sorting that makes lanes and roundabouts.")
-    return "\n\n".join(out)
 
 
 def _trails_reading(r) -> str:
@@ -495,9 +455,13 @@ def _git_commit() -> str:
 
 
 def _sets_table() -> str:
-    keys = ("step_time", "V0", "sigma", "tau", "c", "phi_deg", "U0", "R")
+    keys = ("step_time", "V0", "sigma", "tau", "c", "phi_deg", "U0", "R", "ellipse_axis",
+            "noise")
     names = list(PARAMETER_SETS)
-    lines = [f"| {k} | " + " | ".join(f"{PARAMETER_SETS[n][k]:g}" for n in names) + " |"
+
+    def cell(v):
+        return v if isinstance(v, str) else f"{v:g}"
+    lines = [f"| {k} | " + " | ".join(cell(PARAMETER_SETS[n][k]) for n in names) + " |"
              for k in keys]
     return ("| parameter | " + " | ".join(names) + " |\n|---" * 1 + "|---" * len(names)
             + "|\n" + "\n".join(lines))
@@ -508,39 +472,63 @@ def _summary_rows(results: dict) -> str:
     r = results.get("lanes")
     if r:
         s = r["summary"]
-        rows.append(f"| lanes (Fig. 2) | band index Y / Rex–Löwen Φ, 60–180 s | "
+        rows.append(f"| lanes (Fig. 2), {r['set'] or 'scenario'} | band index Y / Rex–Löwen Φ, 60–180 s | "
                     f"{s['Y']['mean']:.2f} / {s['Phi']['mean']:.2f} | control V0 = 0: "
                     f"{s['Y_control']['mean']:.2f} / {s['Phi_control']['mean']:.2f} | "
                     f"{_yes(all(r['verdict'].values()))} |")
+        for n, v in (r.get("variants") or {}).items():
+            rows.append(f"| lanes, {n} | Y / Φ | "
+                        f"{v['Y']['mean']:.2f} / {v['Phi']['mean']:.2f} | as above | "
+                        f"{_yes(all(v['verdict'].values()))} |")
     r = results.get("door")
     if r:
         one = next(b for b in r["by_width"] if b["width"] == 1.0)
         w = r["by_width"][-1]
-        rows.append(f"| door oscillation (Fig. 3) | 1 m door: runs-test z, reversals | "
+        rows.append(f"| door oscillation (Fig. 3), {r['set'] or 'scenario'} | 1 m door: runs-test z, reversals | "
                     f"z {one['z']['mean']:.1f} (worst {one['z']['max']:.1f}), "
                     f"{one['reversals']['mean']:.0f} reversals | {w['width']:g} m door: z "
                     f"{w['z']['mean']:+.1f} | {_yes(all(r['verdict'].values()))} |")
+        for n, v in (r.get("variants") or {}).items():
+            rows.append(f"| door, {n} | 1 m: z, reversals | "
+                        f"z {v['z']['mean']:.1f}, {v['reversals']['mean']:.0f} reversals | "
+                        f"3 m door: z {v['z_3m']['mean']:+.1f} | "
+                        f"{_yes(all(v['verdict'].values()))} |")
     r = results.get("crossing")
     if r:
         c = r["conditions"]
-        rows.append(f"| roundabouts (Fig. 4) | τ_Ω / dwell | "
+        rows.append(f"| roundabouts (Fig. 4), {r['set'] or 'scenario'} | τ_Ω / dwell | "
                     f"{c['four flows']['summary']['ratio']['mean']:.2f} | controls ≤ "
                     f"{r['control_ratio_max']:.2f} | {_yes(all(r['verdict'].values()))} |")
+        for n, cc in c.items():
+            if n.endswith(" set") and "default" in n:
+                ratio = cc["summary"]["ratio"]["mean"]
+                rows.append(f"| roundabouts, {n[len('four flows, '):]} | τ_Ω / dwell | "
+                            f"{ratio:.2f} | ≥ 0.8 | {_yes(ratio >= 0.8)} |")
     r = results.get("fundamental")
     if r:
-        n, c = next(iter(r["curves"].items()))
-        errs = ", ".join(f"{100 * x['rel_err']:+.0f}" for x in c["rows"])
-        rows.append(f"| fundamental diagram | speed vs Weidmann, % at "
-                    f"{', '.join(f'{d:g}' for d in FD_DENSITIES)} /m² | {errs} | "
-                    f"Weidmann 1993 | {_yes(all(c['verdict'].values()))} |")
+        for n, c in list(r["curves"].items())[:2]:
+            errs = ", ".join(f"{100 * x['rel_err']:+.0f}" for x in c["rows"])
+            rows.append(f"| fundamental diagram, {n} | speed vs Weidmann, % at "
+                        f"{', '.join(f'{d:g}' for d in FD_DENSITIES)} /m² | {errs} | "
+                        f"Weidmann 1993 | {_yes(all(c['verdict'].values()))} |")
     r = results.get("bottleneck")
     if r:
-        n, c = next(iter(r["curves"].items()))
-        sp = ", ".join(_f(x["specific"]) if x["specific"] is not None else "clogged"
-                       for x in c["rows"])
-        rows.append(f"| bottleneck | J/b /(m s) at b = {', '.join(f'{w:g}' for w in BN_WIDTHS)} m; "
-                    f"R² | {sp}; R² {_f(c['fit']['r2'], 3)} | 1.2–2.0, linear | "
-                    f"{_yes(all(c['verdict'].values()))} |")
+        for n, c in list(r["curves"].items())[:2]:
+            sp = ", ".join(_f(x["specific"]) if x["specific"] is not None else "clogged"
+                           for x in c["rows"])
+            rows.append(f"| bottleneck, {n} | J/b /(m s) at b = "
+                        f"{', '.join(f'{w:g}' for w in BN_WIDTHS)} m; R² | {sp}; R² "
+                        f"{_f(c['fit']['r2'], 3)} | 1.2–2.0, linear | "
+                        f"{_yes(all(c['verdict'].values()))} |")
+    r = results.get("params")
+    if r:
+        for c in r["cards"][:2]:
+            m = c["measures"]
+            ho = ", ".join("no" if t is None else f"{t:.1f} s" for t in m["head_on_passed_s"])
+            rows.append(f"| head-on pair, {c['label']} | passes (time) | {ho} | ≤ 10 s | "
+                        f"{_yes(c['ok']['head_on'])} |")
+            rows.append(f"| walls, {c['label']} | walkers through a wall (door scene) | "
+                        f"{m['wall_violations']} | 0 | {_yes(c['ok']['walls'])} |")
     r = results.get("nondirected")
     if r:
         rows.append(f"| non-directed trails (Fig. 5) | D_crit measured / theory | "
@@ -570,21 +558,23 @@ rerun it) on {datetime.date.today().isoformat()}, commit {_git_commit()},
 Each section: the figure, the measured numbers, the reference and its source, the
 parameter set. Code: `ped_sim_ros/studies/` (one module per experiment: runs, controls,
 figures), `ped_sim_ros/core/metrics.py` (order parameters), `test/test_phenomena.py` (the
-same phenomena as short tests with thresholds). Formulas and sources: docs/physics.md
-sections 5–7 in the project notes.
+same phenomena as short tests with thresholds). Formulas and sources: docs/physics.md.
 
 ## Parameter sets
 
 | | | |
 |---|---|---|
-| HM95 | the published values (Helbing & Molnár 1995) | current `SocialForceParams` defaults |
-| HM95, step_time 0.4 s | ellipse step of later implementations | `config/crossing.yaml` |
-| calibrated | best single set of the parameter study below | `config/lanes.yaml`, `config/door.yaml`, fundamental diagram, bottleneck |
+| default | `SocialForceParams()`, chosen by the search of "One parameter set" | `sim_node`'s defaults, the bundled scenarios unless they name a preset |
+| default, other axis | the same with the other ellipse axis of Eq7 | shown beside the default everywhere |
+| HM95 | the published values (Helbing & Molnár 1995), Eq7 as written (desired axis), no fluctuations | `preset: hm95` |
+| HM95, step_time 0.4 s | ellipse step of later implementations, velocity axis | `preset: hm95_step04` |
+| calibrated | best set of the first parameter study | `preset: calibrated` |
 
 {_sets_table()}
 
 All: desired speeds N(1.34, 0.26²) truncated to [0.5, 2.2] m/s, v_max = 1.3 v0, field of
-view 2φ = 200°, integration step 0.05 s, interaction cutoff b ≤ 2 m, no noise.
+view 2φ = 200°, integration step 0.05 s, interaction cutoff b ≤ 2 m; noise is the
+fluctuation strength of Eq1 (m/s^1.5).
 
 ## Summary
 

@@ -21,7 +21,14 @@ HM95_STEP04 = PRESETS["hm95_step04"]
 #: with 6 seeds; it does not give roundabouts (see crossing).
 CALIBRATED = PRESETS["calibrated"]
 
-PARAMETER_SETS = {"HM95": HM95, "HM95, step_time 0.4 s": HM95_STEP04,
+#: The package defaults (``SocialForceParams()``) on the fields the presets name, and
+#: the same with the other ellipse axis (Eq7; ``ellipse_axis``).
+DEFAULT = {k: getattr(SocialForceParams(), k) for k in HM95}
+OTHER_AXIS = "desired" if DEFAULT["ellipse_axis"] == "velocity" else "velocity"
+DEFAULT_OTHER_AXIS = {**DEFAULT, "ellipse_axis": OTHER_AXIS}
+
+PARAMETER_SETS = {"default": DEFAULT, f"default, ellipse_axis {OTHER_AXIS}": DEFAULT_OTHER_AXIS,
+                  "HM95": HM95, "HM95, step_time 0.4 s": HM95_STEP04,
                   "calibrated": CALIBRATED}
 
 
@@ -33,7 +40,7 @@ def make_params(overrides: dict | None = None) -> SocialForceParams:
 def params_summary(p: SocialForceParams) -> dict:
     """The model parameters that matter here (the others are at their defaults)."""
     keys = ("step_time", "V0", "sigma", "tau", "c", "phi_deg", "U0", "R", "cutoff", "dt",
-            "noise", "speed_mean", "speed_std")
+            "noise", "ellipse_axis", "speed_mean", "speed_std")
     d = p.as_dict()
     return {k: d[k] for k in keys}
 
@@ -42,6 +49,19 @@ def set_name(p: SocialForceParams) -> str:
     """Name of the PARAMETER_SETS entry ``p`` equals on the study's fields, else ''."""
     d = p.as_dict()
     for name, s in PARAMETER_SETS.items():
-        if all(math.isclose(d[k], v) for k, v in s.items()):
+        if all(d[k] == v if isinstance(v, str) else math.isclose(d[k], v)
+               for k, v in s.items()):
             return name
     return ""
+
+
+def variants(p: SocialForceParams) -> dict:
+    """{name: params} of the default set and the default with the other ellipse axis,
+    those of them that differ from ``p`` (each experiment shows the default's row and
+    both axes beside its own set)."""
+    out = {}
+    for name in ("default", f"default, ellipse_axis {OTHER_AXIS}"):
+        q = make_params(PARAMETER_SETS[name])
+        if q != p:
+            out[name] = q
+    return out

@@ -22,9 +22,11 @@ WAY_DEFAULTS = dict(a=30.0, rate=0.1, q=None, T=400.0, duration=2500.0, seed=1,
                     coupling="force", attractiveness=0.0, visibility=3.0, saturation=0.0,
                     sideways=False)
 #: q of the bundled scenarios [P]: the largest sweep value at which no seed collapsed
-#: (docs/trails.md, table): the triangle collapses from 0.016, the square (whose
-#: diagonals cross in a four-trail junction) from 0.008.
-DEFAULT_Q = {"triangle": 0.012, "square": 0.004}
+#: (docs/trails.md, table): the square (whose diagonals cross in a four-trail junction)
+#: collapses from 0.008; the triangle from 0.016 with the force of central differences,
+#: and since the force is the exact gradient (issue 14) 1 of 3 seeds already at 0.012
+#: (seed 1 at 1440 s), none at 0.008 (lambda 0.99, 1.01, 0.99).
+DEFAULT_Q = {"triangle": 0.008, "square": 0.004}
 
 
 def way_system_dict(kind: str = "triangle", **kw) -> dict:
@@ -70,7 +72,10 @@ def way_system_dict(kind: str = "triangle", **kw) -> dict:
         "duration": float(o["duration"]),
         "model": "social_force",
         "world": {"bounds": [0.0, 0.0, float(hi[0]), float(hi[1])]},
-        "social_force": {"step_time": float(o["step_time"])},
+        # the set the way-system study was measured with (the package defaults before
+        # issue 14: [HM95] values, ellipse along the velocity, no fluctuations)
+        "social_force": {"preset": "hm95", "ellipse_axis": "velocity", "noise": 0.0,
+                         "step_time": float(o["step_time"])},
         "trail": {"enabled": True, "q": float(o["q"]), "T": float(o["T"]),
                   "resolution": float(o["resolution"]), "stride": int(o["stride"]),
                   "sigma": float(o["sigma"]), "cutoff": float(o["cutoff"]),
@@ -106,7 +111,7 @@ _YAML_HEAD = {
 # Each entry is one Poisson flow ({rate:g} walkers/s) per destination among the other
 # two; walkers appear within {sr:g} m of their corner and leave {arr:g} m before the
 # destination's. Trails: footprints Q_a = -q V_a{{b}} (prod) of range sigma = {sigma:g} m,
-# durability T = {T:g} s, q = {q:g} 1/s (the sweep collapses from q ~ 0.016;
+# durability T = {T:g} s, q = {q:g} 1/s (1 of 3 seeds collapses at q = 0.012;
 # docs/trails.md). Direct way system 3a = {ld:.0f} m, minimal (Steiner star)
 # sqrt(3) a = {lm:.0f} m. Run: python -m ped_sim_ros.studies.way_systems run
 # config/triangle.yaml --picture tri.png   (or: ped-sim run config/triangle.yaml
@@ -155,7 +160,9 @@ def write_way_yaml(kind: str, path: str, **kw) -> str:
     lines.append("model: social_force")
     lines.append(f"world:\n  bounds: [{', '.join(f(v) for v in d['world']['bounds'])}]"
                  f"   # corners {f(o['margin'])} m inside; no walls")
-    lines.append(f"social_force:\n  step_time: {f(d['social_force']['step_time'])}"
+    lines.append("social_force:   # the set this study was measured with (docs/trails.md)\n"
+                 "  preset: hm95\n  ellipse_axis: velocity\n  noise: 0\n"
+                 f"  step_time: {f(d['social_force']['step_time'])}"
                  "   # HM95: the footprint ellipse reaches v * 2 s ahead")
     lines.append("trail:\n  enabled: true\n"
                  f"  q: {t['q']:g}          # 1/s, strength of new footprints (prod)\n"
