@@ -430,9 +430,11 @@ def test_reset_empties_the_crowd(sim):
     r = sim.c.call(Trigger, "reset", Trigger.Request())
     assert r.success and r.message.startswith("removed 6 walkers")
     assert sim.cloud(lambda pts: not pts, what="an empty cloud") == {}
-    m = sim.c.wait_msg("pedestrian_markers", lambda m: {
-        k.id for k in m.markers if k.action == Marker.DELETE} >= set(ids), start=i)
-    assert not [k for k in m.markers if k.action == Marker.ADD]
+    # one DELETEALL takes the old crowd's arrows off RViz (docs/ros_interface.md)
+    m = sim.c.wait_msg("pedestrian_markers", lambda m: any(
+        k.action == Marker.DELETEALL for k in m.markers), start=i,
+        what="a DELETEALL marker after the reset")
+    assert [k.action for k in m.markers] == [Marker.DELETEALL]
 
 
 def test_set_map_changes_the_walls(sim):
@@ -652,7 +654,8 @@ def test_run_system_records_what_it_publishes(tmp_path):
     path = tmp_path / "sys.yaml"
     path.write_text(SCENARIO.replace("ros: {real_time_factor: 5.0}", ""))
     out = run_system(str(path), duration=5.0, record=str(tmp_path / "run.mcap"),
-                     namespace="/run_system_test")
+                     namespace="/run_system_test",   # /clock is absolute: moved apart
+                     ros_args=["-p", "clock_topic:=/run_system_test/clock"])
     simulation = out["sim"]
     assert out["sim_time"] == pytest.approx(5.0, abs=1e-6)
     assert out["published"] == out["recorded"]               # the tap saw every message

@@ -14,7 +14,7 @@ from ped_sim_ros.bench.publish import bench_publish
 from ped_sim_ros.bench.trail import bench_trail
 
 #: every section, in the order of the output
-SECTIONS = ("core", "peers", "publish", "trail", "record", "node", "lattice")
+SECTIONS = ("core", "peers", "publish", "trail", "record", "node", "lattice", "sensors")
 
 
 def _optional(name: str, fn):
@@ -32,11 +32,23 @@ def _record(quick: bool) -> list[dict]:
     return bench_recorder(quick)
 
 
+def _sensors(quick: bool) -> list[dict]:
+    # the messages are rclpy's (optional, seconds to import)
+    from ped_sim_ros.bench.sensors import bench_sensors
+    return bench_sensors(ranges=(10.0,) if quick else (10.0, 30.0),
+                         calls=10 if quick else 40)
+
+
 def collect(only: set[str], quick: bool) -> dict:
-    """The machine and the rows of every section in ``only`` (``quick``: small sizes).
+    """The machine (with its load average before and after) and the rows of every
+    section in ``only`` (``quick``: small sizes).
     A section other than core that fails gives one row saying why (an ImportError: a
     peer or rclpy not installed)."""
-    out = {"machine": {"cpus": os.cpu_count(), "python": sys.version.split()[0]}}
+    # the 1-minute load average before and after: on a shared machine it says how
+    # much of the cores the other processes left to the timings
+    load0 = round(os.getloadavg()[0], 2)
+    out = {"machine": {"cpus": os.cpu_count(), "python": sys.version.split()[0],
+                       "load_average_1min": [load0]}}
     if "core" in only:
         out["core"] = bench_core(quick)
     if "peers" in only:
@@ -53,6 +65,9 @@ def collect(only: set[str], quick: bool) -> dict:
         out["node"] = _optional("node", lambda: [bench_node(seconds=5 if quick else 10)])
     if "lattice" in only:
         out["lattice"] = _optional("lattice", lambda: [bench_lattice()])
+    if "sensors" in only:
+        out["sensors"] = _optional("sensors", lambda: _sensors(quick))
+    out["machine"]["load_average_1min"].append(round(os.getloadavg()[0], 2))
     return out
 
 
@@ -65,5 +80,11 @@ def print_tables(out: dict) -> None:
         print(f"== {section}")
         if isinstance(rows, dict):
             rows = [rows]
+        if not isinstance(rows, list):   # a plain value (e.g. in a --from file)
+            print(f"  {rows}")
+            continue
         for r in rows:
-            print("  " + ", ".join(f"{k}={v}" for k, v in r.items()))
+            if isinstance(r, dict):
+                print("  " + ", ".join(f"{k}={v}" for k, v in r.items()))
+            else:
+                print(f"  {r}")

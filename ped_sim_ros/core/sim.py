@@ -9,7 +9,13 @@
 A step: the desired directions e_a (towards each walker's destination, along a
 ``routes.RouteField`` where walls stand between), the accelerations of [HMS94] Eq8
 (``forces``, on the cell lists of ``neighbours`` and the ``borders``), the integrator
-(``integrate``), the wall guard (``borders.guard_crossings``), then arrivals.
+(``integrate``), the wall guard (``borders.guard_crossings``), the footprint guard
+(``contacts.guard_footprints``: no walker steps its body, a disc of ``body_radius``,
+into a robot's footprint), then arrivals. Every part runs over chunks of rows on all
+cores from ``parallel_min`` walkers on, with the same results as on one core
+(``threads``); every ``sort_every`` steps the state is re-sorted by cell
+(``CrowdState.permute``: ids move with their rows), so that the kernels read
+neighbours one after the other whatever the order walkers came in.
 ``ScenarioRun`` turns a scenario (``ped_sim_ros.scenario``) into a Simulation and feeds
 it the walkers of its flows (``flows.FlowScheduler``).
 
@@ -20,24 +26,37 @@ Randomness (desired speeds, fluctuations, spawn positions) comes from one seeded
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from numba import get_num_threads, njit, prange
 
 from . import forces, spawning
-from .borders import BorderField, grid_outline_segments, guard_crossings
+from .borders import BorderField, world_borders
+from .contacts import BODY_RADIUS, guard_footprints
 from .geometry import point_in_polygon
-from .integrate import integrate
+from .integrate import ADVANCE
 from .neighbours import CellGrid, insertion_cell
 from .params import SocialForceParams
 from .flows import FlowScheduler
 from .routes import RouteField, route_direction
 from .spawning import SpawnError, SpawnSpec
 from .state import CrowdState
+from .threads import chunk, pick, twins
 
 # destination kinds in the numba tables
 _RECT, _CIRCLE, _DIRECTION = 0, 1, 2
+
+#: Steps between two sorts of the state by cell, and the crowd size from which it is
+#: sorted. Measured (corridor of bench.py, 0.5 /m^2, one thread, CPU time per step,
+#: best of 3 x 20 steps): 100,000 walkers 73 ms in the order they came in, 43 ms
+#: sorted before every step (a sort costs 3 ms), 35 ms every 10 steps, 34 ms sorted
+#: once and then left for 60 steps; 10,000 walkers 3.5 -> 2.9 ms; 2,000 walkers
+#: 0.94 -> 0.88 ms; 1,000 walkers no difference. Every 20 steps (1 s) a walker has
+#: moved at most 2.9 m, two cells, since the last sort.
+SORT_EVERY = 20
+SORT_MIN = 2000
 
 
 @dataclass
@@ -77,6 +96,78 @@ def _area_to_table(area, radius):
     raise ValueError(f"unsupported destination area {area!r}")
 
 
+@dataclass
+class WorldPlan:
+    """A world built beside a Simulation's own (``Simulation.prepare_world``)."""
+
+    bounds: tuple
+    periodic_x: bool
+    walls: list
+    obstacles: list
+    occupancy: object
+    segments: np.ndarray
+    objects: np.ndarray
+    borders: BorderField
+    route_fields: list
+    route_index: list
+
+
+class StepClock:
+    """Wall time of the phases of ``Simulation.step`` (``sim.timings = StepClock()``):
+    seconds[phase] accumulates over the steps taken; ``steps`` counts them, ``total``
+    their whole time. With ``split_borders`` the pair kernel runs a second time, without
+    borders, into a scratch array, so that the bench can split the forces between pairs
+    and borders; that run is left out of ``total``. Phases: sort, desired, lists,
+    forces, forces_without_borders (not counted), extra_forces, integration, arrivals,
+    post_step."""
+
+    def __init__(self, split_borders: bool = False):
+        self.split_borders = bool(split_borders)
+        self.seconds: dict[str, float] = {}
+        self.steps = 0
+        self.total = 0.0
+        self._t = self._t0 = 0.0
+        self._skipped = 0.0
+
+    def start(self) -> None:
+        self._t = self._t0 = time.perf_counter()
+        self._skipped = 0.0
+
+    def mark(self, phase: str, counted: bool = True) -> None:
+        t = time.perf_counter()
+        self.seconds[phase] = self.seconds.get(phase, 0.0) + (t - self._t)
+        if not counted:
+            self._skipped += t - self._t
+        self._t = t
+
+    def stop(self) -> None:
+        self.total += time.perf_counter() - self._t0 - self._skipped
+        self.steps += 1
+
+
+class _NoClock:
+    """The clock of an untimed step: does nothing."""
+
+    split_borders = False
+
+    def start(self) -> None:
+        pass
+
+    def mark(self, phase: str, counted: bool = True) -> None:
+        pass
+
+    def stop(self) -> None:
+        pass
+
+
+_NO_CLOCK = _NoClock()
+
+#: ``BorderField.arrays()`` of a world without borders (the types of a real one)
+_NO_BORDERS = (np.zeros((0, 4)), np.zeros(0, np.int64), np.zeros(2, np.int64),
+               np.zeros(0, np.int64), 0.0, 0.0, 1.0, 1, 1, np.zeros(1, np.int64),
+               np.zeros(0, np.int64))
+
+
 class Simulation:
     def __init__(self, bounds, walls=(), obstacles=(), occupancy=None,
                  periodic_x: bool = False, params: SocialForceParams | None = None,
@@ -90,8 +181,15 @@ class Simulation:
         self.rng = np.random.default_rng(seed)
         self.seed = seed
         self.parallel = parallel
-        #: crowds smaller than this use the single-thread kernel even when parallel
+        #: crowds smaller than this use the single-thread kernels even when parallel
         self.parallel_min = 1000
+        #: the rows are re-sorted by cell every this many steps, from ``sort_min``
+        #: walkers on (below, the whole state stays in cache anyway)
+        self.sort_every = SORT_EVERY
+        self.sort_min = SORT_MIN
+        self._work: dict[str, np.ndarray] = {}
+        #: a ``StepClock`` to time the phases of every step (bench), or None
+        self.timings = None
         self.state = CrowdState()
         self.time = 0.0
         self.steps = 0
@@ -105,6 +203,12 @@ class Simulation:
         self.robots_vel = np.zeros((0, 2))
         self.robots_radius = np.zeros(0)
         self.robot_V0 = self.params.V0
+        #: m, a walker's body disc for the footprint guard (issue 13)
+        self.body_radius = BODY_RADIUS
+        #: cancel the steps that take a walker's body into a robot's footprint
+        self.footprint_guard = True
+        #: walker steps the footprint guard cancelled
+        self.footprint_steps = 0
         #: callables (sim, acc) that add accelerations, e.g. the trail force -grad V_tr
         self.extra_forces = []
         #: callables (sim) run after each step, e.g. the trail production Q_a (prod)
@@ -113,6 +217,8 @@ class Simulation:
         #: trail coupling through the desired direction (HKM97) instead of a force
         self.direction_hooks = []
         self.removed_log: list[np.ndarray] = []  # ids removed since last drained
+        #: walkers removed because they were more than 5 m outside the bounds
+        self.removed_outside = 0
         self._obstacles = [np.asarray(o, float).reshape(-1, 2) for o in obstacles]
         self._walls = [np.asarray(w, float).reshape(-1, 2) for w in walls]
         self._occupancy = occupancy
@@ -126,44 +232,54 @@ class Simulation:
 
     # ----------------------------------------------------------------- world
     def _build_borders(self) -> None:
-        segs, objs = [], []
-        obj = 0
-        for line in self._walls:
-            if len(line) >= 2:
-                segs.append(np.column_stack([line[:-1], line[1:]]))
-                objs.append(np.full(len(line) - 1, obj))
-                obj += 1
-        for poly in self._obstacles:
-            if len(poly) >= 3:
-                closed = np.vstack([poly, poly[:1]])
-                segs.append(np.column_stack([closed[:-1], closed[1:]]))
-                objs.append(np.full(len(poly), obj))
-                obj += 1
-        occ = self._occupancy
-        if occ is not None:
-            ms, mo = grid_outline_segments(occ.occupied_mask(), occ.origin[0], occ.origin[1],
-                                           occ.resolution)
-            if len(ms):
-                segs.append(ms)
-                objs.append(mo + obj)
-        self.segments = np.vstack(segs) if segs else np.zeros((0, 4))
-        self.segment_objects = np.concatenate(objs) if objs else np.zeros(0, np.int64)
-        p = self.params
-        reach = max(p.wall_cutoff, 0.6)  # >= the longest step, for the crossing guard
-        self.borders = BorderField(self.segments, self.segment_objects, self.bounds, reach)
+        self.segments, self.segment_objects, self.borders = world_borders(
+            self.bounds, self._walls, self._obstacles, self._occupancy,
+            self.params.wall_cutoff)
 
-    def set_world(self, bounds, walls=(), obstacles=(), occupancy=None,
-                  periodic_x: bool = False) -> None:
-        """Replace bounds, borders and periodicity at once (ROS parameters, SetMap);
-        checked before anything changes, so a refused world leaves the old one."""
+    def prepare_world(self, bounds, walls=(), obstacles=(), occupancy=None,
+                      periodic_x: bool = False) -> "WorldPlan":
+        """Everything a new world needs, built beside the current one: checked bounds,
+        the borders, a route field for each destination that needs one. Nothing of
+        the simulation changes (a failure, a MemoryError included, leaves it as it
+        was) until :meth:`commit_world` adopts the plan."""
         b = tuple(float(v) for v in bounds)
         if not (b[2] > b[0] and b[3] > b[1]):
             raise ValueError(f"bounds: expected xmin < xmax and ymin < ymax, got {bounds}")
         self._check_periodic(b, bool(periodic_x))
-        self.bounds = b
-        self.periodic_x = bool(periodic_x)
+        walls = [np.asarray(w, float).reshape(-1, 2) for w in walls]
+        obstacles = [np.asarray(o, float).reshape(-1, 2) for o in obstacles]
+        segments, objects, borders = world_borders(b, walls, obstacles, occupancy,
+                                                   self.params.wall_cutoff)
+        fields, index = [], []
+        for d in self.destinations:
+            if d.route >= 0 or (not borders.empty and d.kind != _DIRECTION):
+                index.append(len(fields))
+                fields.append(self._make_route(d, b, borders))
+            else:
+                index.append(-1)
+        return WorldPlan(b, bool(periodic_x), walls, obstacles, occupancy, segments, objects,
+                         borders, fields, index)
+
+    def commit_world(self, plan: "WorldPlan") -> None:
+        """Adopt a world built by :meth:`prepare_world` (no allocation of its size)."""
+        self.bounds = plan.bounds
+        self.periodic_x = plan.periodic_x
+        self._walls, self._obstacles, self._occupancy = (plan.walls, plan.obstacles,
+                                                         plan.occupancy)
+        self.segments, self.segment_objects, self.borders = (plan.segments, plan.objects,
+                                                             plan.borders)
+        for d, r in zip(self.destinations, plan.route_index):
+            d.route = r
+        self._route_fields = list(plan.route_fields)
+        self._restack_routes()
         self._grid_key = None
-        self.set_walls(walls, obstacles, occupancy)
+        self._tables_key = None  # destinations' route indices changed
+
+    def set_world(self, bounds, walls=(), obstacles=(), occupancy=None,
+                  periodic_x: bool = False) -> None:
+        """Replace bounds, borders and periodicity at once (ROS parameters, SetMap);
+        built before anything changes, so a refused world leaves the old one."""
+        self.commit_world(self.prepare_world(bounds, walls, obstacles, occupancy, periodic_x))
 
     @property
     def route_fields(self) -> list:
@@ -184,20 +300,7 @@ class Simulation:
 
     def set_walls(self, walls=(), obstacles=(), occupancy=None) -> None:
         """Replace the borders (ROS SetMap); route fields are recomputed."""
-        self._walls = [np.asarray(w, float).reshape(-1, 2) for w in walls]
-        self._obstacles = [np.asarray(o, float).reshape(-1, 2) for o in obstacles]
-        self._occupancy = occupancy
-        self._build_borders()
-        fields = []
-        for d in self.destinations:
-            if d.route >= 0 or (not self.borders.empty and d.kind != _DIRECTION):
-                d.route = len(fields)
-                fields.append(self._make_route(d))
-            else:
-                d.route = -1
-        self._route_fields = fields
-        self._restack_routes()
-        self._tables_key = None  # destinations' route indices changed
+        self.set_world(self.bounds, walls, obstacles, occupancy, self.periodic_x)
 
     def walkable(self, points, clearance: float = 0.2) -> np.ndarray:
         """Inside the bounds, off the walls by ``clearance``, not inside an obstacle or an
@@ -236,12 +339,14 @@ class Simulation:
         self.destinations.append(d)
         return len(self.destinations) - 1
 
-    def _make_route(self, d: Destination) -> RouteField:
+    def _make_route(self, d: Destination, bounds=None, borders=None) -> RouteField:
         def goal_mask(centers):
             dist = _dest_distance(np.ascontiguousarray(centers, np.float64), d.kind,
                                   np.array(d.param, np.float64))
             return dist <= max(d.radius, 0.5 * self.route_resolution)
-        return RouteField(self.bounds, self.borders, goal_mask, self.route_resolution)
+        return RouteField(self.bounds if bounds is None else bounds,
+                          self.borders if borders is None else borders, goal_mask,
+                          self.route_resolution)
 
     def _restack_routes(self) -> None:
         if self._route_fields:
@@ -295,23 +400,36 @@ class Simulation:
 
     def sample_positions(self, area, k: int, min_spacing: float = 0.0,
                          clearance: float = 0.25, tries: int = 50) -> np.ndarray:
-        """k walkable points in ``area`` (rejection sampling; spacing best effort)."""
+        """k walkable points in ``area`` (rejection sampling; spacing best effort).
+
+        A candidate is kept if it is at least ``min_spacing`` from every walker and every
+        point kept before it; only the walkers within ``min_spacing`` of the area's
+        bounding box can be that close, and they are looked up in cells of
+        ``min_spacing`` (a spaced spawn into a crowd of 200,000 took 5 s comparing each
+        candidate with all of them)."""
         pts = np.zeros((0, 2))
+        near = None
+        if min_spacing > 0:
+            near = spawning.SpacingCells(min_spacing)
+            x0, y0, x1, y1 = area.bbox
+            pos = self.state.pos
+            box = ((pos[:, 0] >= x0 - min_spacing) & (pos[:, 0] <= x1 + min_spacing) &
+                   (pos[:, 1] >= y0 - min_spacing) & (pos[:, 1] <= y1 + min_spacing))
+            near.add_many(pos[box])
         for _ in range(tries):
             need = k - len(pts)
             if need <= 0:
                 break
             cand = np.asarray(area.sample(self.rng, max(2 * need, 8)), float)
             cand = cand[self.walkable(cand, clearance)]
-            if min_spacing > 0 and len(cand):
-                others = np.vstack([pts, self.state.pos]) if self.state.n else pts
+            if near is not None and len(cand):
                 keep = []
                 for c in cand:
                     if len(keep) + len(pts) >= k:
                         break
-                    near = others if not keep else np.vstack([others, np.array(keep)])
-                    if len(near) == 0 or np.min(np.hypot(*(near - c).T)) >= min_spacing:
+                    if near.clear(c):
                         keep.append(c)
+                        near.add(c)
                 cand = np.array(keep).reshape(-1, 2)
             pts = np.vstack([pts, cand[:need]])
         return pts[:k]
@@ -353,19 +471,39 @@ class Simulation:
             self._tables_key = key
         return self._dkind, self._dparam, self._droute, self._dradius
 
+    def threads(self) -> int:
+        """Threads the kernels of a step use now: all of numba's from ``parallel_min``
+        walkers on when ``parallel``, else one."""
+        if self.parallel and self.state.n >= self.parallel_min:
+            return get_num_threads()
+        return 1
+
+    def _buffer(self, name: str, rows: int, cols: int = 2) -> np.ndarray:
+        """A work array of ``rows`` rows kept between steps (no fresh pages each step)."""
+        a = self._work.get(name)
+        if a is None or a.shape[0] < rows:
+            a = np.empty((max(rows, 64) + max(rows, 64) // 4, cols))
+            self._work[name] = a
+        return a[:rows]
+
     def desired_directions(self) -> np.ndarray:
+        """e_a of Eq3 for every walker (a fresh array), direction hooks applied."""
+        out = np.zeros((self.state.n, 2))
+        self._desired_into(out)
+        return out
+
+    def _desired_into(self, out: np.ndarray) -> None:
         n = self.state.n
-        out = np.zeros((n, 2))
         if n == 0:
-            return out
+            return
         dkind, dparam, droute, _ = self._dest_tables()
         rf = self._route_fields[0] if self._route_fields else None
         rx0, ry0, rres = (rf.x0, rf.y0, rf.res) if rf else (0.0, 0.0, 1.0)
-        _desired(self.state.raw("pos"), self.state.raw("dest"), n, dkind, dparam, droute,
-                 self._route_stack, rx0, ry0, rres, self.periodic_x, out)
+        kern, nchunk = pick(_DESIRED, n, self.threads(), light=True)
+        kern(self.state.raw("pos"), self.state.raw("dest"), n, dkind, dparam, droute,
+             self._route_stack, rx0, ry0, rres, self.periodic_x, out, nchunk)
         for hook in self.direction_hooks:
             hook(self, out)
-        return out
 
     def _neighbour_grid(self) -> CellGrid:
         p = self.params
@@ -378,32 +516,53 @@ class Simulation:
         return self._grid
 
     def compute_accelerations(self, edes: np.ndarray | None = None) -> np.ndarray:
-        st, p = self.state, self.params
-        n = st.n
+        """The accelerations of Eq8 (extra forces included) for the current state, as a
+        fresh array; ``edes`` defaults to ``desired_directions()``."""
+        n = self.state.n
         acc = np.zeros((n, 2))
         if n == 0:
             return acc
         if edes is None:
             edes = self.desired_directions()
+        self._accelerations(np.ascontiguousarray(edes, np.float64), acc)
+        return acc
+
+    def _accelerations(self, edes: np.ndarray, acc: np.ndarray, clock=None) -> None:
+        st, p = self.state, self.params
+        n = st.n
+        clock = clock or _NO_CLOCK
         g = self._neighbour_grid()
         # the ellipses' axes (Eq7): actual velocities or |v| times the desired directions
         self.axis_velocity = forces.ellipse_steps(st.raw("vel"), edes, n, p.ellipse_axis)
-        pairs = g.pack(st.raw("pos"), self.axis_velocity, n, p.step_time, p.cutoff)
         # Threads pay from about a thousand walkers on; below, their start-up costs more
         # than they save (bench, 1,000 walkers: 0.44 ms on one thread, 0.31 ms on two;
         # a few dozen walkers were measured slower on two threads than on one).
-        use_threads = self.parallel and n >= self.parallel_min
-        kernel = forces.social_forces_parallel if use_threads else forces.social_forces_serial
-        # visit walkers cell by cell: neighbours in a cell scan the same candidate list,
-        # which then stays in cache (measured: 14.5 -> 13.6 ms at 10,000 walkers, 2 /m^2)
-        _, aorder = g.bin(st.raw("pos"), n)
+        T = self.threads()
+        pairs = g.pack(st.raw("pos"), self.axis_velocity, n, p.step_time, p.cutoff,
+                       threads=T)
+        clock.mark("lists")
+        kernel, nchunk = pick(forces.SOCIAL_FORCES, n, T)
         crowd = (st.raw("pos"), st.raw("vel"), edes, st.raw("v0"), st.raw("tau"))
         robots = (self.robots_pos, self.robots_vel, self.robots_radius, self.robot_V0)
-        kernel(aorder, n, crowd, pairs, forces.law_parameters(p), self.borders.arrays(),
-               robots, acc)
+        args = (n, nchunk, crowd, pairs, forces.law_parameters(p))
+        kernel(*args, self.borders.arrays(), robots, acc)
+        clock.mark("forces")
+        if clock.split_borders:
+            # the same kernel without borders, into a scratch array, to split its time
+            # between pairs and borders; this run is not part of the step's time
+            kernel(*args, _NO_BORDERS, robots, self._buffer("scratch", n))
+            clock.mark("forces_without_borders", counted=False)
         for extra in self.extra_forces:
             extra(self, acc)
-        return acc
+        clock.mark("extra_forces")
+
+    def sort_by_cell(self) -> None:
+        """Put the rows in cell order (the interaction grid's cells, row-major): the
+        neighbours of a walker then sit next to it in memory. Ids move with their rows."""
+        st = self.state
+        if st.n > 1:
+            T = self.threads()
+            st.permute(self._neighbour_grid().order(st.raw("pos"), st.n, T), threads=T)
 
     def step(self, k: int = 1) -> None:
         for _ in range(int(k)):
@@ -412,41 +571,63 @@ class Simulation:
     def _step_once(self) -> None:
         st, p = self.state, self.params
         n = st.n
+        clock = self.timings if self.timings is not None else _NO_CLOCK
+        clock.start()
         if n:
-            edes = self.desired_directions()
-            acc = self.compute_accelerations(edes)
+            if n >= self.sort_min and self.sort_every > 0 and \
+                    self.steps % self.sort_every == 0:
+                self.sort_by_cell()
+            clock.mark("sort")
+            edes = self._buffer("edes", n)      # every row is written: no zeroing
+            self._desired_into(edes)
+            clock.mark("desired")
+            acc = self._buffer("acc", n)
+            self._accelerations(edes, acc, clock)
             if p.noise > 0:
                 kick = self.rng.normal(0.0, p.noise * math.sqrt(p.dt), (n, 2))
             else:
                 kick = np.zeros((0, 2))
-            old = st.pos.copy()
-            integrate(st.raw("pos"), st.raw("vel"), acc, st.raw("v0"), n, p.dt,
-                      p.max_speed_factor, kick)
-            self.blocked_steps += guard_crossings(old, st.raw("pos"), st.raw("vel"), n,
-                                                  self.borders.arrays())
-            if self.periodic_x:
-                xmin, _, xmax, _ = self.bounds
-                pos = st.raw("pos")
-                pos[:n, 0] = xmin + np.mod(pos[:n, 0] - xmin, xmax - xmin)
+            kern, nchunk = pick(ADVANCE, n, self.threads())
+            hits = np.zeros(nchunk, np.int64)
+            xmin, _, xmax, _ = self.bounds
+            old = self._buffer("old", n)
+            kern(
+                st.raw("pos"), st.raw("vel"), acc, st.raw("v0"), n, p.dt,
+                p.max_speed_factor, kick, old, self.borders.arrays(),
+                self.periodic_x, xmin, xmax - xmin, nchunk, hits)
+            self.blocked_steps += int(hits.sum())
+            if self.footprint_guard and len(self.robots_pos):
+                # after the wall guard; the step old -> new is taken by minimum image,
+                # so a walker the periodic wrap moved is judged by the step it made
+                period = xmax - xmin if self.periodic_x else 0.0
+                self.footprint_steps += guard_footprints(
+                    old, st.raw("pos"), st.raw("vel"), n, self.robots_pos,
+                    self.robots_radius, float(self.body_radius), period)
+            clock.mark("integration")
             self._arrivals()
+            clock.mark("arrivals")
         self.time += p.dt
         self.steps += 1
         for hook in self.post_step:
             hook(self)
+        clock.mark("post_step")
+        clock.stop()
 
     def _arrivals(self) -> None:
         st = self.state
         dkind, dparam, _, dradius = self._dest_tables()
-        arrived = _arrived(st.raw("pos"), st.raw("dest"), st.n, dkind, dparam, dradius)
-        rows = np.nonzero(arrived)[0]
-        # walkers far outside the world are lost to it: remove them too
+        # 1: arrived; 2: far outside the world, lost to it (removed too); 3: both
+        flag = np.zeros(st.n, np.int8)
         xmin, ymin, xmax, ymax = self.bounds
-        pos = st.pos
-        m = 5.0
-        out = np.nonzero((pos[:, 0] < xmin - m) | (pos[:, 0] > xmax + m) |
-                         (pos[:, 1] < ymin - m) | (pos[:, 1] > ymax + m))[0]
-        if len(rows) == 0 and len(out) == 0:
+        kern, nchunk = pick(_ARRIVED, st.n, self.threads(), light=True)
+        kern(st.raw("pos"), st.raw("dest"), st.n, dkind, dparam, dradius,
+             (xmin - 5.0, ymin - 5.0, xmax + 5.0, ymax + 5.0), flag, nchunk)
+        hit = np.nonzero(flag)[0]
+        if len(hit) == 0:
             return
+        rows = hit[(flag[hit] & 1) != 0]
+        out = hit[(flag[hit] & 2) != 0]
+        self.removed_outside += len(out)
         remove = list(out)
         for r in rows:
             route = self.routes[st.route[r]]
@@ -488,51 +669,64 @@ def _dest_distance(points, kind, param):
     return out
 
 
-@njit(cache=True)
-def _desired(pos, dest, n, dkind, dparam, droute, rstack, rx0, ry0, rres, periodic, out):
+def _desired(pos, dest, n, dkind, dparam, droute, rstack, rx0, ry0, rres, periodic, out,
+             nchunk):
     """e_a of Eq3: towards the nearest point of the destination area, or along the route
     field where walls stand between (fast marching, routes.RouteField), or a fixed
-    direction."""
-    for i in range(n):
-        d = dest[i]
-        k = dkind[d]
-        if k == 2:
-            out[i, 0] = dparam[d, 0]
-            out[i, 1] = dparam[d, 1]
-            continue
-        px = pos[i, 0]
-        py = pos[i, 1]
-        r = droute[d]
-        if r >= 0:
-            gx, gy = route_direction(rstack[r], px, py, rx0, ry0, rres)
-            if gx != 0.0 or gy != 0.0:
-                out[i, 0] = gx
-                out[i, 1] = gy
+    direction. Rows in ``nchunk`` chunks (threads.py)."""
+    for t in prange(nchunk):
+        lo, hi = chunk(t, nchunk, n)
+        for i in range(lo, hi):
+            d = dest[i]
+            k = dkind[d]
+            if k == 2:
+                out[i, 0] = dparam[d, 0]
+                out[i, 1] = dparam[d, 1]
                 continue
-        qx, qy = _nearest_in_dest(px, py, k, dparam[d])
-        dx = qx - px
-        dy = qy - py
-        nrm = math.sqrt(dx * dx + dy * dy)
-        if nrm > 1e-9:
-            out[i, 0] = dx / nrm
-            out[i, 1] = dy / nrm
-        else:
-            out[i, 0] = 0.0
-            out[i, 1] = 0.0
+            px = pos[i, 0]
+            py = pos[i, 1]
+            r = droute[d]
+            if r >= 0:
+                gx, gy = route_direction(rstack[r], px, py, rx0, ry0, rres)
+                if gx != 0.0 or gy != 0.0:
+                    out[i, 0] = gx
+                    out[i, 1] = gy
+                    continue
+            qx, qy = _nearest_in_dest(px, py, k, dparam[d])
+            dx = qx - px
+            dy = qy - py
+            nrm = math.sqrt(dx * dx + dy * dy)
+            if nrm > 1e-9:
+                out[i, 0] = dx / nrm
+                out[i, 1] = dy / nrm
+            else:
+                out[i, 0] = 0.0
+                out[i, 1] = 0.0
 
 
-@njit(cache=True)
-def _arrived(pos, dest, n, dkind, dparam, dradius):
-    out = np.zeros(n, np.bool_)
-    for i in range(n):
-        d = dest[i]
-        k = dkind[d]
-        if k == 2:
-            continue
-        qx, qy = _nearest_in_dest(pos[i, 0], pos[i, 1], k, dparam[d])
-        if (qx - pos[i, 0]) ** 2 + (qy - pos[i, 1]) ** 2 <= dradius[d] ** 2:
-            out[i] = True
-    return out
+def _arrived(pos, dest, n, dkind, dparam, dradius, box, flag, nchunk):
+    """flag[i] |= 1 where walker i reached its destination (within its radius), |= 2
+    where it is outside ``box`` (xmin, ymin, xmax, ymax); rows in ``nchunk`` chunks."""
+    bx0, by0, bx1, by1 = box
+    for t in prange(nchunk):
+        lo, hi = chunk(t, nchunk, n)
+        for i in range(lo, hi):
+            px = pos[i, 0]
+            py = pos[i, 1]
+            f = 0
+            if px < bx0 or px > bx1 or py < by0 or py > by1:
+                f = 2
+            d = dest[i]
+            k = dkind[d]
+            if k != 2:
+                qx, qy = _nearest_in_dest(px, py, k, dparam[d])
+                if (qx - px) ** 2 + (qy - py) ** 2 <= dradius[d] ** 2:
+                    f |= 1
+            flag[i] = f
+
+
+_DESIRED = twins(_desired)
+_ARRIVED = twins(_arrived)
 
 
 class ScenarioRun:
@@ -541,10 +735,14 @@ class ScenarioRun:
     ``inject(i, k)`` places k walkers of flow i in its source area (walkable points, at
     least 0.4 m apart where space allows); ``advance(seconds)`` steps the physics and
     injects scheduled arrivals. The ROS scenario node does the same through services.
+    ``max_walkers``: arrivals beyond this many live walkers are refused (counted in
+    ``refused``), as the ROS node's max_walkers does; None = no cap.
     """
 
-    def __init__(self, scenario, seed: int | None = None, parallel: bool = True):
+    def __init__(self, scenario, seed: int | None = None, parallel: bool = True,
+                 max_walkers: int | None = None):
         self.scenario = scenario
+        self.max_walkers = max_walkers
         w = scenario.world
         self.seed = scenario.seed if seed is None else int(seed)
         self.sim = Simulation(w.bounds, walls=w.walls, obstacles=w.obstacles,
@@ -572,6 +770,12 @@ class ScenarioRun:
         made once, above); their ids. Unlike the node, walkers that cannot reach the
         goal are not left out. Those that find no walkable free spot count as refused."""
         f = self.scenario.flows[i]
+        if self.max_walkers is not None and self.sim.state.n + k > self.max_walkers:
+            room = max(0, self.max_walkers - self.sim.state.n)
+            self.refused += k - room
+            k = room
+            if k == 0:
+                return np.zeros(0, np.int64)
         spec = SpawnSpec(label=f.name, source=f.source, count=k, speed=f.speed, flow=i)
         try:
             xy = spawning.positions(self.sim, spec, clearance=spawning.FLOW_CLEARANCE)

@@ -13,10 +13,12 @@ creates all of it, each callback is a few lines calling into:
 * publishes (ros/publishing.py), every 1/``publish_rate`` s of *sim* time, stamped with
   sim time and ``frame_id``: ``pedestrians`` (geometry_msgs/PoseArray),
   ``pedestrians_cloud`` (sensor_msgs/PointCloud2), ``pedestrian_markers``
-  (visualization_msgs/MarkerArray); every physics step ``clock`` (rosgraph_msgs/Clock);
-  on every change of the world ``map`` (nav_msgs/OccupancyGrid, transient local); with
-  trails every 1/``trail_rate`` s ``trail_potential`` (OccupancyGrid 0..100) and
-  ``trail_potential_raw`` (sensor_msgs/Image 32FC1).
+  (visualization_msgs/MarkerArray), all in ascending walker id; every physics step
+  ``/clock`` (rosgraph_msgs/Clock, absolute: the ``clock_topic`` parameter); on every
+  change of the world ``map`` (nav_msgs/OccupancyGrid, transient local); with trails
+  every 1/``trail_rate`` s ``trail_potential`` (OccupancyGrid 0..100, transient local)
+  and ``trail_potential_raw`` (sensor_msgs/Image 32FC1); once per wall second
+  ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, ros/diagnostics.py).
 * services: ``spawn``, ``remove`` (rcl_interfaces/SetParameters), ``spawn_walker``
   (nav_msgs/GetPlan), ``reset``, ``clear_trails`` (std_srvs/Trigger), ``pause``
   (std_srvs/SetBool), ``set_map`` (nav_msgs/SetMap), ``get_map`` (nav_msgs/GetMap).
@@ -24,43 +26,80 @@ creates all of it, each callback is a few lines calling into:
   core/spawning.py places the walkers.
 * subscribes to the robots listed in ``robot_odometry_topics`` (nav_msgs/Odometry)
   and ``robot_pose_topics`` (geometry_msgs/PoseStamped), ros/robots.py.
+* the robots' side (ros/fleet.py): built-in robots (``robots``: ``<robot>/cmd_vel`` in,
+  ``<robot>/odom`` and TF out), every robot's ``<robot>/scan`` and ``<robot>/people``
+  (``robot_sensors`` for external robots), ``<robot>/contacts`` and
+  ``<robot>/social_metrics``.
 * one timer steps the physics so that sim time follows ``real_time_factor`` x wall
-  time (ros/pacing.py).
+  time (ros/pacing.py); it runs on the steady clock, so ``use_sim_time`` (true in a
+  Nav2 launch) changes nothing: this node is the clock's source. The kernels are
+  compiled first, on a world of their own (core/warmup.py), so that the first steps are
+  not taken for falling behind.
+* bounds (scenario/limits.py, the scenario files' own): a spawn must fit its source
+  area (the jam density) and one request places at most MAX_SPAWN_PER_REQUEST walkers;
+  max_walkers, the world and its grids must fit the memory budget; a new world is
+  built first and committed last (ros/world.py).
 
 Everything runs in the executor's thread: service callbacks run between physics
 steps, so no locks are needed. Every request is validated; a NaN never reaches a
 message.
+
+(Over 600 lines: the parameter table and one short method per topic, service and kind
+of change; what they do is in the modules named above.)
 """
 from __future__ import annotations
 
+import math
 import sys
 import time
 import traceback
 
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseArray
 from nav_msgs.msg import OccupancyGrid
 from nav_msgs.srv import GetMap, GetPlan, SetMap
 from rcl_interfaces.msg import SetParametersResult
 from rcl_interfaces.srv import SetParameters
+from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image, PointCloud2
 from std_srvs.srv import SetBool, Trigger
 from visualization_msgs.msg import MarkerArray
 
+from ..core.fleet import Every as fleet_every
 from ..core.maps import OccupancyMap
 from ..core.lattice import LatticeParams
 from ..core.params import SocialForceParams, TrailParams
 from ..core.spawning import DEFAULT_GOAL_RADIUS, SpawnError, Spawner
-from . import context, engines, pacing, publishing
+from ..core.warmup import warm_up
+from ..scenario import limits
+from . import context, diagnostics, engines, pacing, publishing
 from . import services as sv
 from . import world as wd
 from .engines import MODELS, LatticeEngine, SocialForceEngine
+from .fleet import Fleet
 from .parameters import STRING_ARRAY, Declared, Parameters, touches
 from .publishing import LATCHED, QOS, Publishing
 from .robots import Robots
 from .services import RequestError
 from .world import World
+
+
+
+def _budget() -> int:
+    """The memory budget for the parameter table (an unreadable $PED_SIM_MEMORY_BUDGET
+    is refused when the node starts)."""
+    try:
+        return limits.memory_budget()
+    except ValueError:
+        return limits.DEFAULT_MEMORY_BUDGET
+
+
+#: The largest max_walkers the memory budget allows (scenario/limits.py); the default
+#: is 200,000 (scenario.limits.MAX_WALKERS), or half of this with a budget too small
+#: for that (room for the world).
+MAX_WALKERS = limits.max_walkers_for(_budget())
 
 #: The node's own parameters (ranges: lo, hi), declared in this order.
 PARAMETERS = (
@@ -70,12 +109,18 @@ PARAMETERS = (
              "per second of sim time [Hz]", 0.1, 1000.0),
     Declared("real_time_factor", 1.0, "sim seconds per wall second; 0 = as fast as "
              "possible", 0.0, 1000.0),
+    Declared("clock_topic", pacing.CLOCK_TOPIC, "topic of the sim time (rosgraph_msgs/"
+             "Clock); absolute by default, so a namespace does not move it (as Gazebo)",
+             read_only=True),
     Declared("start_paused", False, "start paused (the scenario node unpauses once the "
              "crowd is in)", read_only=True),
     Declared("seed", 0, "seed of the simulation's random numbers; a reset reseeds with it",
              0, 2**62),
-    Declared("max_walkers", 200000, "spawn requests beyond this many live walkers are "
-             "refused", 1, 10**8),
+    Declared("max_walkers", min(limits.MAX_WALKERS, MAX_WALKERS // 2), "spawn requests "
+             "beyond this many live walkers are refused; the range is what the memory "
+             f"budget ({limits.MEMORY_BUDGET_ENV}, default 4 GiB) holds at "
+             f"{limits.NODE_WALKER_BYTES} bytes per walker, less what the world's grids "
+             "take (scenario/limits.py)", 1, MAX_WALKERS),
     Declared("publish_markers", True, "publish pedestrian_markers (skipped anyway with no "
              "subscriber)"),
     Declared("marker_scale", 1.0, "arrow length = speed x marker_scale [s]", 0.0, 100.0),
@@ -113,6 +158,15 @@ PARAMETERS = (
              "[m^2/s^2] (default: the pedestrians' default V0)", 0.0, 1000.0),
     Declared("robot_timeout", 1.0, "a robot silent for this long (wall s) stops "
              "repelling; 0 = never", 0.0, 1e6),
+    Declared("robots", STRING_ARRAY, "built-in robots, one JSON or YAML mapping each: "
+             "name, start, model, radius, limits, goal, frames, sensors "
+             "(docs/ros_interface.md#built-in-robots)"),
+    Declared("robot_sensors", STRING_ARRAY, "sensors of external robots, one mapping "
+             "each: robot (its topic's namespace), frame, mount, scan, people"),
+    Declared("walker_body_radius", 0.2, "a walker's body disc: no walker steps it into a "
+             "robot's footprint; overlap = contact [m]", 0.01, 5.0),
+    Declared("social_metrics_rate", 1.0, "<robot>/social_metrics per second of sim time "
+             "[Hz]", 0.01, 100.0),
     Declared("model", "social_force", "social_force (Eq1-Eq9, optional trails) or "
              "active_walker (lattice model of non-directed trails, Fig. 5)"),
 )
@@ -135,7 +189,7 @@ class SimNode(Node):
         p = self.params = Parameters(self, PARAMETERS, MODEL_PARAMETERS)
         self.frame_id = p("frame_id")
         self.stats = {"steps": 0, "frames": 0, "step_s": 0.0, "publish_s": 0.0,
-                      "spawned": 0, "refused": 0, "lost_nonfinite": 0}
+                      "step_max_s": 0.0, "spawned": 0, "refused": 0, "lost_nonfinite": 0}
 
         self.sf_params = p.collect(SocialForceParams, "social_force")
         self.trail_params = p.collect(TrailParams, "trail")
@@ -143,6 +197,7 @@ class SimNode(Node):
         if p("map_file"):
             self.world.occupancy, self.world.bounds = wd.load_map_file(p("map_file"))
             p.set_quietly(wd.as_parameters(self.world))
+        self._check_memory("world", self.world)
         self._new_simulation(t0=0.0)
         self.engine = self._new_engine(p("model"), t0=0.0)
 
@@ -151,10 +206,12 @@ class SimNode(Node):
         self.pub_poses = out.publisher(PoseArray, "pedestrians", QOS)
         self.pub_cloud = out.publisher(PointCloud2, "pedestrians_cloud", QOS)
         self.pub_markers = out.publisher(MarkerArray, "pedestrian_markers", QOS)
-        self.pub_clock = out.publisher(Clock, "clock", QOS)
+        self.pub_clock = out.publisher(
+            Clock, pacing.checked_topic(self, p("clock_topic"), "clock_topic"), QOS)
         self.pub_map = out.publisher(OccupancyGrid, "map", LATCHED)
-        self.pub_trail = out.publisher(OccupancyGrid, "trail_potential", QOS)
+        self.pub_trail = out.publisher(OccupancyGrid, "trail_potential", LATCHED)
         self.pub_trail_raw = out.publisher(Image, "trail_potential_raw", QOS)
+        self.pub_diagnostics = out.publisher(DiagnosticArray, diagnostics.TOPIC, QOS)
 
         self.create_service(SetParameters, "spawn", self._on_spawn)
         self.create_service(GetPlan, "spawn_walker", self._on_spawn_walker)
@@ -167,12 +224,21 @@ class SimNode(Node):
 
         self.robots = Robots(self, self.frame_id)
         self.robots.subscribe(p("robot_odometry_topics"), p("robot_pose_topics"))
+        self.fleet = Fleet(self, out, self.frame_id, p("seed"))
+        self.fleet.metrics_every = fleet_every(p("social_metrics_rate"))
+        self.fleet.configure(*Fleet.check(p("robots"), p("robot_sensors")), self.sim)
 
         p.on_change(self._apply_changes)
 
         self.paused = bool(p("start_paused"))
+        self.health = diagnostics.Health(f"{self.get_fully_qualified_name().lstrip('/')}: "
+                                         "simulation", self.get_logger())
+        self.create_timer(diagnostics.PERIOD_S, self._publish_diagnostics,
+                          clock=pacing.wall_clock())
+        self._warm_up()
         self.pacing = pacing.Pacing(lambda: self.engine.time, self.engine.time)
-        self._timer = self.create_timer(self._timer_period(), self._on_tick)
+        self._timer = self.create_timer(self._timer_period(), self._on_tick,
+                                        clock=pacing.wall_clock())
         self._publish_map()
         self.get_logger().info(
             f"ped_sim ready: frame {self.frame_id!r}, {p('publish_rate'):g} Hz, real-time "
@@ -206,12 +272,16 @@ class SimNode(Node):
         self._publish_clock()
         if self.out.stale:
             self.publish_frame()
+        self.out.keep_markers()
 
     def step_once(self) -> None:
         """One physics step, /clock, and the frame / trail messages that fall due. An
         error in the physics pauses the simulation (logged); the node stays up."""
         t0 = time.perf_counter()
+        robots = isinstance(self.engine, SocialForceEngine)
         try:
+            if robots:
+                self.fleet.before_step(self.sim, self.engine.dt)
             self.engine.step()
         except Exception as e:  # keep serving: the user can fix the world and resume
             self.get_logger().error(f"physics step failed at sim time {self.time:.3f} s, "
@@ -219,10 +289,14 @@ class SimNode(Node):
                                     + traceback.format_exc())
             self.set_paused(True)
             return
+        took = time.perf_counter() - t0
         self.stats["steps"] += 1
-        self.stats["step_s"] += time.perf_counter() - t0
+        self.stats["step_s"] += took
+        self.stats["step_max_s"] = max(self.stats["step_max_s"], took)
         self._publish_clock()
         t, dt = self.engine.time, self.engine.dt
+        if robots:
+            self.fleet.after_step(self.sim, self._time_ns(), dt)
         if self.pacing.frame_due(t, dt, self.params("publish_rate")):
             self.publish_frame()
         if (self.trail is not None or isinstance(self.engine, LatticeEngine)) \
@@ -259,7 +333,9 @@ class SimNode(Node):
 
     def _update_robots(self) -> None:
         p = self.params
-        self.robots.hand_to(self.sim, p("robot_timeout"), p("robot_radius"), p("robot_V0"))
+        self.fleet.set_external(self.robots.live(p("robot_timeout")), p("robot_radius"))
+        self.fleet.hand_to(self.sim)
+        self.sim.robot_V0 = float(p("robot_V0"))
 
     # ---------------------------------------------------------------- publishing
     def _publish_clock(self) -> None:
@@ -267,27 +343,53 @@ class SimNode(Node):
 
     def publish_frame(self) -> None:
         """pedestrians, pedestrians_cloud, pedestrian_markers of the current state."""
-        markers = self.pub_markers if self.params("publish_markers") else None
-        self.out.frame(self.engine, self._time_ns(), self.pub_poses, self.pub_cloud, markers,
-                       self.params("marker_scale"))
+        p = self.params
+        markers = self.pub_markers if p("publish_markers") else None
+        lifetime = publishing.marker_lifetime(p("publish_rate"), p("real_time_factor"),
+                                              getattr(self.pacing, "achieved_rtf", math.nan))
+        ns = self._time_ns()
+        ids, xy, vel = self.out.frame(self.engine, ns, self.pub_poses, self.pub_cloud, markers,
+                                      p("marker_scale"), lifetime)
+        if isinstance(self.engine, SocialForceEngine):
+            self.fleet.frame(self.sim, ns, ids, xy, vel, self.engine.dt)
 
     def _publish_trail(self) -> None:
-        if self.out.wanted(self.pub_trail) or self.out.wanted(self.pub_trail_raw):
-            grids = publishing.trail_grids(self.engine, self.trail,
-                                           float(self.trail_params.resolution),
-                                           self.params("trail_reference"))
-            self.out.trail(grids, self._time_ns(), self.pub_trail, self.pub_trail_raw)
+        """The trail grids (the latched one whether or not anyone listens)."""
+        if self.trail is None and not isinstance(self.engine, LatticeEngine):
+            return
+        grids = publishing.trail_grids(self.engine, self.trail,
+                                       float(self.trail_params.resolution),
+                                       self.params("trail_reference"))
+        self.out.trail(grids, self._time_ns(), self.pub_trail, self.pub_trail_raw)
 
-    def map_grid(self) -> OccupancyMap:
-        """The walls as an occupancy grid: the map topic and the GetMap reply."""
+    def _publish_diagnostics(self) -> None:
+        """/diagnostics, once per wall second (ros/diagnostics.py)."""
+        ns = self._time_ns()
+        msg = self.health.array(publishing.stamp(ns), sim_time=self.time, walkers=self.engine.n,
+                                paused=self.paused, rtf=self.params("real_time_factor"),
+                                stats=self.stats, removed_outside=self.sim.removed_outside,
+                                refused=self.stats["refused"] + self.params.refused)
+        self.out.diagnostics(self.pub_diagnostics, msg, ns)
+
+    def map_grid(self, world: World | None = None, changes: dict | None = None) -> OccupancyMap:
+        """The walls (of ``world``, default the node's; map_resolution with pending
+        ``changes``) as an occupancy grid: the map topic and the GetMap reply."""
+        res = self.params("map_resolution", changes)
         if isinstance(self.engine, LatticeEngine):
             ew, eh = self.engine.model.extent
-            return OccupancyMap.from_geometry((0.0, 0.0, ew, eh), self.params("map_resolution"))
-        return wd.map_grid(self.world, self.params("map_resolution"))
+            return OccupancyMap.from_geometry((0.0, 0.0, ew, eh), res)
+        return wd.map_grid(world or self.world, res)
 
-    def _publish_map(self) -> None:
-        self._map = self.map_grid()
-        self.out.map(self.pub_map, self._map, self._time_ns())
+    def _publish_map(self, grid: OccupancyMap | None = None, data: bytes | None = None) -> None:
+        self._map = grid if grid is not None else self.map_grid()
+        self.out.map(self.pub_map, self._map, self._time_ns(), data)
+
+    def _warm_up(self) -> None:
+        """Compile the kernels before pacing starts (core/warmup.py); not counted in the
+        step statistics."""
+        took = warm_up(self.sf_params, self.trail_params,
+                       self.params.collect(LatticeParams, "lattice"))
+        self.get_logger().info(f"kernels warmed up in {took:.2f} s")
 
     # ---------------------------------------------------------------- the model
     def _new_simulation(self, t0: float) -> None:
@@ -297,6 +399,21 @@ class SimNode(Node):
                                             self.params("robot_V0"), t0)
         self.spawner = Spawner(self.sim)
         self.trail = engines.attach_trail(self.sim, None, self.trail_params)
+        self.sim.body_radius = float(self.params("walker_body_radius"))
+        self.spawner.max_density = limits.MAX_DENSITY
+        self._update_route_budget()
+
+    def _check_memory(self, what: str, world: World, changes: dict | None = None) -> None:
+        """RequestError if ``world`` (with pending parameter ``changes``) and max_walkers
+        walkers exceed the memory budget (ros/world.py)."""
+        wd.check_node_memory(self.params, what, world, wd.routes_of(getattr(self, "sim", None)),
+                             self.trail_params, changes)
+
+    def _update_route_budget(self, changes: dict | None = None) -> None:
+        """What the memory budget leaves for route fields (core.spawning.Spawner)."""
+        self.spawner.route_budget = wd.route_budget(self.params, self.world,
+                                                    self.trail_params, changes)
+        self.spawner.route_field_bytes = wd.route_field_bytes(self.world)
 
     def _new_engine(self, model: str, t0: float, changes: dict | None = None):
         if model == "active_walker":
@@ -307,7 +424,7 @@ class SimNode(Node):
     def _switch_engine(self, model: str, changes: dict) -> None:
         """Run ``model`` from now on (or the lattice anew); the social force crowd waits
         while the lattice runs."""
-        self.out.deleted(self.engine.snapshot()[0])
+        self.out.delete_all(self._markers_pub(), self._time_ns())
         t = self.engine.time
         self.engine = self._new_engine(model, t, changes)
         if model == "social_force":
@@ -319,39 +436,53 @@ class SimNode(Node):
         """Empty the crowd, clear trails and forget goals; sim time runs on (no clock jump
         back, so TF buffers and sim-time subscribers need nothing special)."""
         n = self.engine.n
-        self.out.deleted(self.engine.snapshot()[0])
+        self.out.delete_all(self._markers_pub(), self._time_ns())
         t = self.engine.time
-        next_id = self.sim.state.next_id
+        next_id, outside = self.sim.state.next_id, self.sim.removed_outside
         self.sim.drain_removed()
         self._new_simulation(t0=t)
         self.sim.state.next_id = next_id   # ids are never reused within a node's life
+        self.sim.removed_outside = outside  # counted over the node's life
         self.engine = self._new_engine(self.engine.kind, t)
+        self.fleet.reset(self.sim)
         self.out.stale = True
+        self._publish_trail()
         return n
 
-    def _set_world(self, world: World, skip=frozenset()) -> None:
-        """Replace the walls (and bounds); walkers now inside a wall are removed. The
-        world.* parameters are updated to match, except those in ``skip`` (being set by
-        the caller). If the core refuses the new world, the old one is restored."""
-        old = self.world
+    def _markers_pub(self):
+        return self.pub_markers if self.params("publish_markers") else None
+
+    def _set_world(self, world: World, skip=frozenset(), changes: dict | None = None) -> None:
+        """Replace the walls (and bounds): checked against the memory budget (with the
+        pending parameter ``changes``), built beside the current world (borders, route
+        fields, trail grid, the map and its message; ros/world.py), then committed, so
+        that a refused or failed world changes nothing. Walkers now inside a wall are
+        removed. The world.* parameters are updated to match, except those in ``skip``
+        (being set by the caller)."""
+        self._check_memory("world", world, changes)
+        new = wd.prepare(self.sim, world, self.trail_params,
+                         lambda w: self.map_grid(w, changes))
         try:
-            wd.apply(self.sim, world)
-        except ValueError as e:
-            wd.apply(self.sim, old)
-            raise RequestError(f"world: {e}") from None
+            data = self.out.map_bytes(new.grid, self._time_ns())
+        except MemoryError:
+            raise RequestError("map: out of memory while encoding the new map; the old "
+                               "world is kept") from None
+        # commit: nothing below allocates in proportion to the world
+        self.sim.commit_world(new.plan)
         self.world = world
         gone = wd.evict(self.sim)
         if len(gone):
             self.get_logger().info(f"new walls: removed {len(gone)} walkers now inside "
                                    "a wall or outside the world")
         if self.trail is not None:
-            self.trail = engines.attach_trail(self.sim, self.trail, self.trail_params,
-                                              regrid=True)
+            self.trail.detach(self.sim)
+        self.trail = new.trail.attach(self.sim) if new.trail is not None else None
         synced = [q for q in wd.as_parameters(world) if q.name not in skip]
         if synced:
             self.params.set_quietly(synced)
+        self._update_route_budget(changes)
         self.out.stale = True
-        self._publish_map()
+        self._publish_map(new.grid, data)
 
     def _apply_changes(self, c: dict) -> None:
         """A parameter change {name: value} (ros/parameters.py): all of it is checked
@@ -366,6 +497,8 @@ class SimNode(Node):
             raise RequestError(f"model: expected one of {', '.join(MODELS)}, got {model!r}")
         world = wd.from_parameters(p, c, self.world.occupancy) if touches(c, "world.") \
             else None
+        fleet = Fleet.check(p("robots", c), p("robot_sensors", c)) \
+            if {"robots", "robot_sensors"} & set(c) else None
         if c.get("map_file"):
             occ, bounds = wd.load_map_file(c["map_file"])
             w = self.world
@@ -376,6 +509,9 @@ class SimNode(Node):
         tp = tr or self.trail_params
         if tp.enabled and (tr is not None or world is not None):
             engines.check_trail(tp, world or self.world)
+        if world is not None or {"max_walkers", "map_resolution"} & set(c) \
+                or tr is not None:
+            self._check_memory("parameters", world or self.world, c)
 
         if sf is not None:
             rebuild_borders = sf.wall_cutoff != self.sf_params.wall_cutoff
@@ -384,12 +520,20 @@ class SimNode(Node):
             if rebuild_borders and world is None:
                 world = self.world
         if world is not None:
-            self._set_world(world, skip=set(c))
+            self._set_world(world, skip=set(c), changes=c)
         if tr is not None:
             self.trail_params = tr
             self.trail = engines.attach_trail(self.sim, self.trail, tr)
         if "parallel_min_walkers" in c and isinstance(self.engine, SocialForceEngine):
             self.engine.parallel_min = int(c["parallel_min_walkers"])
+        if fleet is not None:
+            self.fleet.configure(*fleet, self.sim)
+        if "walker_body_radius" in c:
+            self.sim.body_radius = float(c["walker_body_radius"])
+        if "seed" in c:
+            self.fleet.set_seed(c["seed"])
+        if "social_metrics_rate" in c:
+            self.fleet.metrics_every = fleet_every(c["social_metrics_rate"])
         if "robot_odometry_topics" in c or "robot_pose_topics" in c:
             self.robots.subscribe(p("robot_odometry_topics", c), p("robot_pose_topics", c))
         if model != self.engine.kind or (lat is not None and model == "active_walker"):
@@ -397,6 +541,7 @@ class SimNode(Node):
         if PACING_PARAMETERS & set(c):
             self.pacing.anchor()
             self.pacing.retime_pending = True
+        self._update_route_budget(c)
 
     # ---------------------------------------------------------------- services
     def _refuse(self, service: str, item: str, err: Exception) -> str:
@@ -443,10 +588,11 @@ class SimNode(Node):
         return ids, note
 
     def _on_spawn(self, request, response):
-        limit = int(self.params("max_walkers"))
+        counts = sv.RequestCounts(int(self.params("max_walkers")))
 
         def serve(prm) -> str:
-            ids, note = self.spawn(sv.spawn_from_parameter(prm, self.frame_id, limit))
+            spec = counts.take(sv.spawn_from_parameter(prm, self.frame_id, counts.limit))
+            ids, note = self.spawn(spec)
             return sv.format_ids(ids) + note
         return self._each_item("spawn", request, response, serve)
 
@@ -494,6 +640,7 @@ class SimNode(Node):
             response.message = "trail potential cleared"
         else:
             response.message = "no trail field (trail.enabled is false): nothing to clear"
+        self._publish_trail()   # the latched grid is the cleared one at once
         return response
 
     def _on_pause(self, request, response):
@@ -506,15 +653,16 @@ class SimNode(Node):
         return response
 
     def _on_set_map(self, request, response):
+        def header(width, height, resolution, origin):  # before the data is read
+            self._check_memory("map", wd.with_grid(self.world, wd.MapShape(
+                width, height, resolution, origin)))
         try:
-            occ = sv.map_from_grid(request.map, self.frame_id)
-            w = self.world
-            bounds = tuple(occ.bounds()) if occ is not None else w.bounds
-            self._set_world(World(bounds, w.periodic_x, w.walls, w.obstacles, occ))
+            occ = sv.map_from_grid(request.map, self.frame_id, check=header)
+            self._set_world(wd.with_grid(self.world, occ))
             response.success = True
             self.get_logger().info(
                 "set_map: " + (f"{occ.width} x {occ.height} cells at {occ.resolution:g} m, "
-                               f"world {list(bounds)}" if occ else "grid cleared"))
+                               f"world {list(self.world.bounds)}" if occ else "grid cleared"))
         except ValueError as e:   # RequestError, or the core refusing the geometry
             self._refuse("set_map", "", RequestError(str(e)))
             response.success = False
@@ -529,9 +677,14 @@ class SimNode(Node):
 
 
 def main(args=None) -> int:
-    """``sim_node``: the simulation node alone (``--ros-args -p ... -r ...`` work)."""
-    # bad start-up parameters (RequestError is a ValueError): one line, exit code 2
-    return context.main("sim_node", SimNode, args, refused=(ValueError,))
+    """``sim_node``: the simulation node alone (``--ros-args -p ... -r ...`` work).
+    ``args`` None: this process's command line, and the process ends here. A stop
+    signal ends it with 0 within 2 s, even in the middle of a long step (the
+    session's Deadline, ros/context.py)."""
+    # bad start-up parameters (RequestError is a ValueError; a value outside its
+    # descriptor's range is rclpy's ParameterException): one line, exit code 2
+    return context.main("sim_node", SimNode, args, refused=(ValueError, ParameterException),
+                        hard_exit=True, process=args is None)
 
 
 if __name__ == "__main__":

@@ -115,7 +115,9 @@ def _jobs(p: SocialForceParams, seeds, crossing_s: float) -> list:
         out.append((door_run, {"params": p, "seed": s, "width": 1.0}))
         out.append((door_run, {"params": p, "seed": s, "width": 3.0}))
         out.append((crossing_run, {"params": p, "seed": s, "duration": crossing_s}))
-        out += [(fd_run, {"params": p, "seed": s, "density": r}) for r in FD_CHECK]
+        # classic density and mean speed (PedPy) judge a set; the Voronoi cells are left out
+        out += [(fd_run, {"params": p, "seed": s, "density": r, "voronoi": False})
+                for r in FD_CHECK]
         out += [(bottleneck_run, {"params": p, "seed": s, "width": w}) for w in BN_CHECK]
         out.append((head_on_run, {"params": p, "seed": s}))
         out.append((walls_run, {"params": p, "seed": s}))
@@ -132,7 +134,7 @@ def run_job(job) -> dict:
     r = fn(**kw)
     # the bulky per-sample series are not needed here
     for k in ("t", "Y", "Phi", "v_along", "times", "signs", "bursts", "Omega", "count",
-              "n_total", "chi_ew", "chi_ns"):
+              "n_total", "chi_ew", "chi_ns", "n_t"):
         r.pop(k, None)
     return {"fn": name, **{k: v for k, v in kw.items() if k != "params"}, **r}
 
