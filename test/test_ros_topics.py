@@ -213,9 +213,14 @@ def test_frames_in_ascending_id_order(crowd):
                                         "goal": {"rect": [6, 1, 7, 9]}}))
     assert min(leave) > max(stay)
 
+    seen = []                  # a cloud with every leaver in it has come
+
     def left(m) -> bool:       # 10 of the leavers have arrived (and were removed)
         pts = set(cloud_points(m))
-        return set(stay) <= pts and len(set(leave) - pts) >= 10
+        if set(leave) <= pts:
+            seen.append(True)
+        # (a cloud sent between the two spawns holds none of the leavers: not an arrival)
+        return bool(seen) and set(stay) <= pts and len(set(leave) - pts) >= 10
     c.wait_msg(f"{NS}/pedestrians_cloud", left, start["pedestrians_cloud"],
                what="10 walkers arriving while 30 stay")
     frames = frames_by_stamp(c, start)
