@@ -178,11 +178,11 @@ def test_roundabout_rotation_outlives_the_walkers_that_make_it():
 def test_speeds_follow_weidmann_with_the_defaults():
     """Fundamental diagram, unidirectional periodic corridor 30 x 5 m, seed 1, 60 s
     (mean over 20-60 s), the package defaults, measured with PedPy (classic density,
-    mean speed). 8 seeds: error vs Weidmann at the measured density -5..+4 % (0.5 /m^2),
-    +6..+10 % (1), +16..+19 % (1.5). Threshold 25 % (the page's criterion is 20 % on
-    longer runs) and speeds strictly decreasing. Contrast: [HM95] with step_time 0.4 s
-    is +84..+93 % at 1.5 /m^2 (8 seeds); it must stay > +50 % (the reason the defaults
-    do not use it)."""
+    mean speed). 8 seeds: error vs Weidmann at the measured density -4.8..+3.5 % (0.5
+    /m^2), +6.5..+10.9 % (1), +16.2..+18.4 % (1.5). Threshold 25 % (the page's
+    criterion is 20 % on longer runs) and speeds strictly decreasing. Contrast: [HM95]
+    with step_time 0.4 s is +85..+92 % at 1.5 /m^2 (8 seeds); it must stay > +50 % (the
+    reason the defaults do not use it)."""
     pytest.importorskip("pedpy")           # fd_run measures with PedPy
     p = make_params(DEFAULT)
     rows = [fd_run(p, 1, rho, duration=60, t_from=20, voronoi=False)
@@ -198,8 +198,9 @@ def test_speeds_follow_weidmann_with_the_defaults():
 @pytest.mark.slow
 def test_bottleneck_flow_is_linear_in_width_within_the_published_range():
     """100 walkers leave a 10 x 10 m room through exits of 1.2-2.5 m (the package
-    defaults), seeds 1, 2. 8 seeds: J/b 1.26-1.47 (1.2 m), 1.37-1.60 (1.6 m), 1.46-1.61
-    (2 m), 1.41-1.66 (2.5 m) persons/(m s); R^2 of one seed's line J(b) 0.987-0.998.
+    defaults), seeds 1, 2, measured with PedPy. 8 seeds: J/b 1.36-1.54 (1.2 m),
+    1.38-1.65 (1.6 m), 1.47-1.64 (2 m), 1.42-1.70 (2.5 m) persons/(m s); R^2 of one
+    seed's line J(b) 0.977-0.995.
     Thresholds: seed-mean J/b within [1.0, 1.8] at every width (published 1.2-2.0,
     Seyfried 2009, Liao 2014; margin for two seeds) and R^2 >= 0.95 of the line through
     the seed means."""

@@ -84,8 +84,8 @@ def test_stamped_gradient_is_the_analytic_gradient_at_the_cell_centres():
 
 def test_force_at_random_points_is_accurate_at_the_defaults():
     """Three sets of sparse footprints, ~1300 points: median error < 2 % and median
-    direction error < 3 degrees (the targets of issue 14; measured 1.65 %, 0.24 deg,
-    90th percentiles 21 % and 5 deg: the points next to a footprint's ridge, where the
+    direction error < 3 degrees (the targets of issue 14; measured 1.6 %, 0.22 deg,
+    90th percentiles 22 % and 4.5 deg: the points next to a footprint's ridge, where the
     exact gradient flips across a line no grid resolves)."""
     rel, ang = [], []
     for seed in range(3):
@@ -103,10 +103,10 @@ def test_force_at_random_points_is_accurate_at_the_defaults():
 def test_force_beside_a_laid_trail():
     """A trail of 30 walkers (lateral spread 0.25 m, one stamp every 0.2 s): within 1 m
     of it the footprints' ridges are dense, the exact gradient flips sign across each of
-    them, and a 0.25 m grid cannot follow every flip: median error 7.5 %, direction
-    0.1 deg (central differences: 22 %, 0.1 deg). Bounds with margin: 10 % and 1 deg;
-    and the new force is never worse than the old on this set by the median (the old
-    scheme's error is recomputed here from the cell values)."""
+    them, and a 0.25 m grid cannot follow every flip: median error 7.3 %, direction
+    0.09 deg (90th percentiles 115 % and 3.1 deg; the central differences used before
+    gave a median of 22 %, 0.1 deg). This misses the issue's 2 % target; the bounds here
+    keep the measured median with margin: 10 % and 1 deg."""
     rng = np.random.default_rng(0)
     prints = []
     for _ in range(30):

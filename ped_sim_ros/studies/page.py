@@ -334,12 +334,23 @@ def _trails_reading(r) -> str:
         lam = [x["lambda_mean"] for x in sw["rows"] if x.get("lambda_mean") is not None]
         if not lam:
             continue
-        kind = "trail force" if sw["coupling"] == "force" else "direction coupling"
+        kind = _trail_kind(sw)
         out.append(f"{sw['kind']}, {kind}: λ from {lam[0]:.2f} to {min(lam):.2f}")
     return ("Range of λ over each sweep: " + "; ".join(out) + ". With the paper's trail "
             "force (HMS94) the way system stays close to the direct one up to the "
-            "largest q before the collapse; the HKM97 direction coupling carries it to "
-            "the minimal one. Why, and where the collapse sets in: docs/trails.md.")
+            "largest q before the collapse; the direction coupling with `sideways: true` "
+            "(ours, not in HKM97) carries it to the minimal one; HKM97's full gradient "
+            "(`sideways: false`) turns walkers back towards trail maxima they have passed. "
+            "Why, and where the collapse sets in: docs/trails.md.")
+
+
+def _trail_kind(sw) -> str:
+    """The coupling of one trail sweep as the page names it (``sideways: true`` is ours)."""
+    if sw["coupling"] == "force":
+        return "trail force"
+    if sw.get("sideways", True):   # (results before the flag was recorded: sideways)
+        return "direction coupling, `sideways: true` [P, not in HKM97]"
+    return "direction coupling as HKM97 (`sideways: false`)"
 
 
 def md_trails(r, out):
@@ -352,7 +363,7 @@ def md_trails(r, out):
             f"{x['collapsed']}/{x['seeds']} | {_f(x.get('contacts_per_walker_s'), 4)} |"
             for x in sw["rows"])
         label = ("paper's trail force (HMS94 V_tot), sweep of q [1/s]" if sw["coupling"] ==
-                 "force" else "HKM97 direction coupling (sideways), sweep of kappa [m]")
+                 "force" else f"{_trail_kind(sw)}, sweep of kappa [m]")
         parts.append(f"{sw['kind']}, {label}:\n\n| {key} | λ mean [min, max] | collapsed | "
                      f"contact s per walker |\n|---|---|---|---|\n{lines}\n")
     imgs = "".join(_img(r, out, k) for k in range(len(r.get("figures", []))))
@@ -362,11 +373,16 @@ def md_trails(r, out):
 
 `way_systems.sweep.q_sweep` on the way systems of config/triangle.yaml and square.yaml (a = 30 m,
 0.1 walkers/s per ordered pair of entries, T = 400 s, footprint 1 m; all settings and
-their reasons in docs/trails.md), {r['seeds']} seeds per value. λ = (L − L_minimal) /
+their reasons in docs/trails.md), {r['seeds']} seeds per value. The 1 m footprint is
+wider than the repulsion's 0.3 m, so the paper's Q = −q V_int does not hold here; with
+the paper's footprint neighbouring trails never reach each other before the crowd
+collapses (docs/trails.md, the triangle with the paper's footprint). The direction
+coupling's `sideways: true` keeps only the part of grad G_vis across a walker's own
+direction: our variant [P], not in HKM97, whose full gradient is the last table. λ = (L − L_minimal) /
 (L_direct − L_minimal) of the thresholded trail network: 1 = direct way system, 0 =
 minimal (Steiner) one; "collapsed" = the crowd piled up to 3x its free-flow number.
-Reference: {r['reference']}. Pictures: the direction coupling at its largest kappa,
-seed 1.
+Reference: {r['reference']}. Pictures: the direction coupling (`sideways: true`) at its
+largest kappa, seed 1.
 
 {imgs}
 {chr(10).join(parts)}{errs}

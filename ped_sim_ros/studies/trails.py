@@ -1,6 +1,11 @@
 """Trails (way systems): ``ped-sim experiment trails``; lambda against q (the paper's
 trail force, Eq. V_tot) and against the attractiveness kappa (HKM97's direction
-coupling) for the triangle and the square (``studies.way_systems``, docs/trails.md)."""
+coupling) for the triangle and the square (``studies.way_systems``, docs/trails.md).
+
+The direction coupling's sweeps use ``sideways: true`` [P], which is not in HKM97 (only
+the part of grad G_vis across the walker's own direction turns it, so trails never
+pull a walker back); the triangle is swept with HKM97's full gradient too (``sideways:
+false``), beside it."""
 from __future__ import annotations
 
 import os
@@ -23,6 +28,10 @@ TRAIL_SWEEPS = {
     ("square", "direction"): ("attractiveness", (0.0, 50.0, 100.0),
                               {"coupling": "direction", "sideways": True,
                                "duration": 1500.0}),
+    # HKM97 as written (the full gradient), beside the sideways variant above
+    ("triangle", "direction, HKM97"): ("attractiveness", (0.0, 20.0, 100.0, 400.0),
+                                       {"coupling": "direction", "sideways": False,
+                                        "duration": 1500.0}),
 }
 
 
@@ -32,16 +41,17 @@ def exp_trails(seeds: int = 2, out: str | None = None,
     of each direction-coupling sweep at its largest kappa (seed 1)."""
     summary = []
     with opened(executor) as ex:
-        for (kind, coupling), (key, vals, way) in TRAIL_SWEEPS.items():
+        for (kind, _), (key, vals, way) in TRAIL_SWEEPS.items():
             rows = q_sweep(kind, qs=vals, seeds=tuple(range(1, seeds + 1)), executor=ex,
                            key=key, **way)
-            summary.append({"kind": kind, "coupling": coupling, "key": key,
+            summary.append({"kind": kind, "coupling": way.get("coupling", "force"),
+                            "sideways": bool(way.get("sideways", False)), "key": key,
                             "rows": summarise_sweep(rows)})
     figs, errors = [], []
     if out:
         os.makedirs(out, exist_ok=True)
-        for (kind, coupling), (key, vals, way) in TRAIL_SWEEPS.items():
-            if coupling != "direction":
+        for (kind, _), (key, vals, way) in TRAIL_SWEEPS.items():
+            if not way.get("sideways"):      # pictures: the sweeps that reach the star
                 continue
             try:
                 sc = way_system_scenario(kind, seed=1, **{**way, key: vals[-1]})
