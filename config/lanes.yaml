@@ -17,9 +17,9 @@ world:
 social_force: {}
   # The package defaults (the set chosen by the search of docs/results.md, "One
   # parameter set"; sim_node's defaults too). With them this corridor forms lanes:
-  # band index Y 0.54, Rex-Loewen Phi 0.33 over 60-180 s, 4 seeds (criteria 0.5 / 0.3;
+  # band index Y 0.53, Rex-Loewen Phi 0.31 over 60-180 s, 4 seeds (criteria 0.5 / 0.3;
   # no-repulsion control 0.33 / 0.09). With the [HM95] values (preset: hm95, step time
-  # 2 s) there are no lanes (0.39 / 0.16).
+  # 2 s) there are no lanes (0.39 / 0.15).
 flows:
   - name: east
     # The whole corridor, 0.3 m off the walls (the wall force there is

@@ -13,9 +13,9 @@ Sources
 [P]     Our own choice, with the reason next to it.
 [S]     The default set chosen by the search of issue 14 (``studies.default_search``,
         docs/results.md "One parameter set"): the [HM95] values except step_time 0.8 s,
-        V0 = 2.5 m^2/s^2, c = 0.3, R = 0.1 m, with fluctuations 0.1 m/s^1.5; of the 141
-        sets judged it meets the most criteria (all but roundabouts) with the largest
-        margin. ``PRESETS["hm95"]`` keeps the published values.
+        V0 = 2.5 m^2/s^2, c = 0.3, R = 0.1 m, with fluctuations 0.1 m/s^1.5; of the 136
+        sets judged (141 judgements in three stages) it meets the most criteria (all
+        but roundabouts) with the largest margin. ``PRESETS["hm95"]`` keeps the published values.
 """
 from __future__ import annotations
 

@@ -551,7 +551,7 @@ def _summary_rows(results: dict) -> str:
                 continue
             lam = [x["lambda_mean"] for x in sw["rows"] if x.get("lambda_mean") is not None]
             if lam:
-                rows.append(f"| trails, triangle, {sw['coupling']} coupling | λ, smallest → "
+                rows.append(f"| trails, triangle, {_trail_kind(sw)} | λ, smallest → "
                             f"largest {sw['key']} | {lam[0]:.2f} → {lam[-1]:.2f} | "
                             f"1 (direct) → 0 (minimal), HKM97 | – |")
     return "\n".join(rows)

@@ -41,11 +41,21 @@ def header(phen) -> str:
             + "|---" * (len(phen) + 9) + "|")
 
 
+def latest_cards(search: dict) -> list:
+    """One card per distinct set: its judgement in the latest stage that judged it (the
+    confirmation re-judges a few sets with more seeds)."""
+    by = {}
+    for st in search["stages"]:
+        for c in st["cards"]:
+            by[tuple(sorted((k, str(v)) for k, v in c["overrides"].items()))] = c
+    return list(by.values())
+
+
 def why_not(search: dict, phen) -> list[str]:
     """For each phenomenon the chosen set misses: how the tried sets that reproduce it
     do on the others (measured), so the conflict is stated, not assumed."""
     chosen = search["chosen"]
-    cards = [c for st in search["stages"] for c in st["cards"]]
+    cards = latest_cards(search)
     out = []
     for k in phen:
         if chosen["ok"][k]:
@@ -70,7 +80,7 @@ def why_not(search: dict, phen) -> list[str]:
                      f"{100 * 0.2:.0f} %; the smallest largest error among them is "
                      f"{100 * fd_best:.0f} %: short ellipses let dense crowds walk almost "
                      "at their desired speed, long ones stop the rotation in the crossing "
-                     f"(the default: τ/dwell {chosen['measures']['crossing_ratio']:.2f}).")
+                     f"(the default in the search: τ/dwell {chosen['measures']['crossing_ratio']:.2f}).")
         out.append(text)
     return out
 
@@ -80,7 +90,8 @@ def md_search(search: dict | None, phen) -> str:
         return ("The search's summary (`default_search.json` in the output directory) is "
                 "missing: run `python -m ped_sim_ros.studies.default_search` (module "
                 "docstring).")
-    lines = [f"**How the default was found** ({search['n_sets']} parameter sets judged, "
+    lines = [f"**How the default was found** ({len(latest_cards(search))} distinct "
+             f"parameter sets in {search['n_sets']} judgements, "
              "`python -m ped_sim_ros.studies.default_search`, run with `nice` on 2 shared "
              "cores):", ""]
     for st in search["stages"]:
