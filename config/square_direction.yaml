@@ -1,7 +1,7 @@
 # The same way system with the trail coupling of Helbing, Keltsch, Molnar (Nature 1997):
 # trails turn the desired direction, e_a = normalize(e0 + kappa grad G_vis), instead of
 # adding -grad V_tr to the force (coupling: force, the seed paper's, in square.yaml).
-# kappa = 50 m: the compromise with a central island (lambda 0.72; 200 m reaches the minimal system but starts to jam, docs/trails.md). sideways: only the part of the gradient across e0 is used (our choice,
+# kappa = 50 m: the compromise with a central island (lambda 0.72; 200 m reaches the minimal system but starts to jam, docs/trails.md). sideways: only the part of the gradient across e0 is used (our choice, not in HKM97;
 # docs/trails.md: the full gradient pulls walkers back into pits before the entries).
 # Way system between four entry points [HMS94] "Trail formation of pedestrians":
 # the corners A, B, C, D of a square of side 30 m on open ground (no walls). Each

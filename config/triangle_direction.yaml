@@ -1,7 +1,7 @@
 # The same way system with the trail coupling of Helbing, Keltsch, Molnar (Nature 1997):
 # trails turn the desired direction, e_a = normalize(e0 + kappa grad G_vis), instead of
 # adding -grad V_tr to the force (coupling: force, the seed paper's, in triangle.yaml).
-# kappa = 800 m: every seed forms the Steiner star (lambda -0.06, docs/trails.md). sideways: only the part of the gradient across e0 is used (our choice,
+# kappa = 800 m: every seed forms the Steiner star (lambda -0.06, docs/trails.md). sideways: only the part of the gradient across e0 is used (our choice, not in HKM97;
 # docs/trails.md: the full gradient pulls walkers back into pits before the entries).
 # Way system between three entry points [HMS94] "Trail formation of pedestrians":
 # the corners A, B, C of an equilateral triangle of side 30 m on open ground (no walls).

@@ -603,7 +603,7 @@ thresholds). Formulas and sources: docs/physics.md.
 | | | |
 |---|---|---|
 | default | `SocialForceParams()`, chosen by the search of "One parameter set" | `sim_node`'s defaults, the bundled scenarios unless they name a preset |
-| default, other axis | the same with the other ellipse axis of Eq7 | shown beside the default everywhere |
+| default, other axis | the same with the other ellipse axis of Eq7 (`ellipse_axis: desired`, speed times e_b: the paper's Eq7 as written; the default's `velocity` is the paper's text, "directed into the direction of motion") | shown beside the default everywhere |
 | HM95 | the published values (Helbing & Molnár 1995), Eq7 as written (desired axis), no fluctuations | `preset: hm95` |
 | HM95, step_time 0.4 s | ellipse step of later implementations, velocity axis | `preset: hm95_step04` |
 | calibrated | best set of the first parameter study | `preset: calibrated` |
