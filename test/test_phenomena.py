@@ -101,10 +101,12 @@ def test_lanes_form_in_counterflow_and_not_without_repulsion():
     """[HMS94] Fig. 2 with config/lanes.yaml (the package defaults), 120 s, mean over
     60-120 s.
 
-    8 seeds: band index Y 0.47-0.67 (mean 0.54), Phi 0.23-0.50 (mean 0.32); V0 = 0
-    control Y 0.29-0.38, Phi 0.07-0.12. Thresholds on the mean of seeds 1-4: Y >= 0.47
-    and Phi >= 0.24 (the worst four of the 8 seeds average 0.48 / 0.25); each control
-    seed (1, 2) must stay below Y 0.4 and Phi 0.15 (its largest of 8: 0.38, 0.12)."""
+    8 seeds (measured after the merge of main's cell-sorted state): band index Y
+    0.50-0.58 (mean 0.54), Phi 0.27-0.39 (mean 0.32); V0 = 0 control Y 0.29-0.38, Phi
+    0.07-0.12. Thresholds on the mean of seeds 1-4 (0.53 / 0.32): Y >= 0.47 and Phi >=
+    0.24 (set before the merge at the worst four of 8 seeds, 0.48 / 0.25; now 0.52 /
+    0.29); each control seed (1, 2) must stay below Y 0.4 and Phi 0.15 (its largest of
+    8: 0.38, 0.12)."""
     p = scenario_params("lanes")
     runs = Executor().calls(lanes_run, [{"params": q, "seed": s, "duration": 120,
                                          "t_from": 60}
@@ -123,8 +125,8 @@ def test_lanes_form_in_counterflow_and_not_without_repulsion():
 def test_no_lanes_with_the_published_two_second_step():
     """The finding behind the default step time: with the [HM95] preset (step_time 2 s,
     the paper's ellipse axis, no fluctuations) the same corridor does not sort: 8 seeds
-    x 120 s, Phi over 60-120 s 0.12-0.20. Threshold Phi < 0.24, the lane test's lower
-    bound, on seed 1 (0.196)."""
+    x 120 s, Phi over 60-120 s 0.13-0.17. Threshold Phi < 0.24, the lane test's lower
+    bound, on seed 1 (0.16)."""
     r = lanes_run(make_params(HM95), 1, duration=120, t_from=60)
     assert r["Phi_mean"] < 0.24, r["Phi_mean"]
 
@@ -133,13 +135,13 @@ def test_no_lanes_with_the_published_two_second_step():
 def test_narrow_door_passed_in_bursts_wide_door_both_ways():
     """[HMS94] Fig. 3 with config/door.yaml (1 m door, the package defaults), 120 s.
 
-    8 seeds at 1 m: 71-84 passings, 16-25 reversals, runs-test z -5.2 ... -2.9 (mean
-    -4.2); at 3 m: 100 passings, 45-56 reversals, z -1.0 ... +1.2 (mean 0.0, as for a
-    random order). Seeds 1-4: at 1 m every seed >= 30 passings and >= 2 reversals
-    (docs/physics.md, Validation P2) and mean z <= -3 (worst four of the 8: -3.6; -2 is
-    the 2-sigma level of one run); at 3 m mean z > -1.5 (worst four of the 8: -0.6) and
-    mean bursts at least 1.3 times shorter than at 1 m (8 seeds: 1.8-2.2 vs 2.9-4.5
-    passings per burst; the worst four of each give 2.1 vs 3.3, ratio 1.6)."""
+    8 seeds at 1 m: 63-83 passings, 16-25 reversals, runs-test z -5.1 ... -2.4 (mean
+    -4.2); at 3 m: 100 passings, 34-58 reversals, z -3.2 ... +1.6 (mean +0.2, as for a
+    random order; one seed at -3.2). Seeds 1-4: at 1 m every seed >= 30 passings and
+    >= 2 reversals (docs/physics.md, Validation P2) and mean z <= -3 (worst four of the
+    8: -3.5; -2 is the 2-sigma level of one run); at 3 m mean z > -1.5 (worst four of
+    the 8: -0.75) and mean bursts at least 1.3 times shorter than at 1 m (8 seeds:
+    1.7-2.9 vs 2.7-4.4 passings per burst, means 2.0 vs 3.8, ratio 1.9)."""
     p = scenario_params("door")
     runs = Executor().calls(door_run, [{"params": p, "seed": s, "width": w}
                                        for w in (1.0, 3.0) for s in (1, 2, 3, 4)])
@@ -159,11 +161,11 @@ def test_roundabout_rotation_outlives_the_walkers_that_make_it():
     0.4 s step time; the package defaults give no roundabouts, docs/results.md), 0.8
     walkers/s per flow, 600 s: correlation time of Omega over the dwell time.
 
-    8 seeds: 0.55-2.97 (median 1.29, mean 1.40), 9-25 sign changes of the 10 s window
-    mean; controls (4 seeds each): V0 = 0 0.48-0.49, two flows 0.42-0.43. The ratio
-    varies a lot from seed to seed, so the threshold is on the median of seeds 1-5
-    (1.29) >= 0.8; the controls (seed 1) below 0.6, and the sense of rotation changes
-    (>= 2 sign changes in every run)."""
+    8 seeds (after the merge of main's cell-sorted state): 0.54-1.83 (median 1.16, mean
+    1.15), 15-22 sign changes of the 10 s window mean; controls (seeds 1, 2): V0 = 0
+    0.48-0.49, two flows 0.42-0.43. The ratio varies a lot from seed to seed, so the
+    threshold is on the median of seeds 1-5 (1.17) >= 0.8; the controls (seed 1) below
+    0.6, and the sense of rotation changes (>= 2 sign changes in every run)."""
     p = scenario_params("crossing")
     runs = Executor().calls(crossing_run, [{"params": p, "seed": s} for s in range(1, 6)] +
                             [{"params": p.replace(V0=0.0), "seed": 1},
