@@ -66,8 +66,8 @@
     robot_pose_topics: []
     # body radius of a robot [m]; range 0.0 .. 10.0
     robot_radius: 0.3
-    # strength of a robot's repulsion [m^2/s^2] (default: the pedestrians' V0, HM95); range 0.0 .. 1000.0
-    robot_V0: 2.1
+    # strength of a robot's repulsion [m^2/s^2] (default: the pedestrians' default V0); range 0.0 .. 1000.0
+    robot_V0: 2.5
     # a robot silent for this long (wall s) stops repelling; 0 = never; range 0.0 .. 1000000.0
     robot_timeout: 1.0
     # built-in robots, one JSON or YAML mapping each: name, start, model, radius, limits, goal, frames, sensors (docs/ros_interface.md#built-in-robots)
@@ -84,20 +84,20 @@
     # ---- social_force.*
     # relaxation time of the driving term (Eq3) [s]; symbol tau_alpha; source [HM95]; range 0.01 .. 100.0
     social_force.tau: 0.5
-    # strength of the pedestrian repulsion potential (Eq5, Eq6) [m^2/s^2]; symbol V^0_alpha_beta; source [HM95]; range 0.0 .. 1000.0
-    social_force.V0: 2.1
+    # strength of the pedestrian repulsion potential (Eq5, Eq6) [m^2/s^2]; symbol V^0_alpha_beta; source [S] (HM95: 2.1); range 0.0 .. 1000.0
+    social_force.V0: 2.5
     # range of the pedestrian repulsion potential V(b) = V0 exp(-b/sigma) [m]; symbol sigma; source [HM95]; must be > 0.0; range 0.0 .. 10.0
     social_force.sigma: 0.3
     # strength of the border repulsion potential (Eq4) [m^2/s^2]; symbol U^0_alpha_B; source [HM95]; range 0.0 .. 10000.0
     social_force.U0: 10.0
-    # range of the border repulsion U(d) = U0 exp(-d/R) [m]; symbol R; source [HM95]; must be > 0.0; range 0.0 .. 10.0
-    social_force.R: 0.2
-    # time of one step in the ellipse of Eq7: s_beta = v_beta * step_time. Not the integration step. Scenarios may override it (docs/results.md) [s]; symbol Delta t (Eq7); source [HM95] 2 s; 0.4 s in later implementations; range 0.0 .. 10.0
-    social_force.step_time: 2.0
+    # range of the border repulsion U(d) = U0 exp(-d/R) [m]; symbol R; source [S] (HM95: 0.2); must be > 0.0; range 0.0 .. 10.0
+    social_force.R: 0.1
+    # time of one step in the ellipse of Eq7: s_beta = v_beta * step_time. Not the integration step. Scenarios may override it (docs/results.md) [s]; symbol Delta t (Eq7); source [S] (HM95: 2 s; 0.4 s in later implementations); range 0.0 .. 10.0
+    social_force.step_time: 0.8
     # half angle of the field of view; forces from outside it are weighted by c [deg]; symbol phi (2phi = 200 deg); source [HM95]; range 0.0 .. 180.0
     social_force.phi_deg: 100.0
-    # weight of influences from behind [1]; symbol c; source [HM95]; range 0.0 .. 1.0
-    social_force.c: 0.5
+    # weight of influences from behind [1]; symbol c; source [S] (HM95: 0.5); range 0.0 .. 1.0
+    social_force.c: 0.3
     # speed cap v_max = 1.3 v0 [1]; symbol v_max / v0; source [HM95]; range 1.0 .. 10.0
     social_force.max_speed_factor: 1.3
     # mean of the normal distribution of desired speeds (Eq2) [m/s]; symbol <v0>; source [HM95], Weidmann 1993; range 0.0 .. 10.0
@@ -108,12 +108,14 @@
     social_force.speed_min: 0.5
     # upper truncation of desired speeds [m/s]; source [P] truncation: 3.3 sd above the mean; must be > 0.0; range 0.0 .. 10.0
     social_force.speed_max: 2.2
-    # strength of the white-noise fluctuation term of Eq1: dv += noise*sqrt(dt)*N(0,1) [m/s^(3/2)]; symbol sqrt(2 D_v); source [P] the paper gives no amplitude; range 0.0 .. 100.0
-    social_force.noise: 0.0
+    # strength of the white-noise fluctuation term of Eq1: dv += noise*sqrt(dt)*N(0,1) per axis, from the run's seeded generator; breaks exact ties such as two walkers meeting head-on [m/s^(3/2)]; symbol sqrt(2 D_v); source [P] sized in docs/physics.md (Fluctuations), kept by [S]: no published value; a free walker's velocity then varies by noise sqrt(tau/2) = 0.05 m/s per axis, a fifth of the spread of desired speeds (0.26 m/s, [HM95]); range 0.0 .. 100.0
+    social_force.noise: 0.1
     # pairs with semi-minor axis b > cutoff do not interact; the neglected force per pair is at most V0/sigma * exp(-cutoff/sigma) [m]; symbol b_c; source [P] see docs: force error < 0.9 % of V0/sigma; range 0.1 .. 20.0
     social_force.cutoff: 2.0
-    # borders farther than this exert no force [m]; symbol d_c; source [P] U0/R exp(-1.5/0.2) = 0.028 m/s^2; range 0.1 .. 20.0
+    # borders farther than this exert no force [m]; symbol d_c; source [P] U0/R exp(-1.5/R) = 3e-5 m/s^2 (R = 0.1 m; 0.028 at HM95's 0.2 m); range 0.1 .. 20.0
     social_force.wall_cutoff: 1.5
+    # axis of beta's ellipse in Eq7: 'velocity' s = v_beta step_time (where beta goes), 'desired' s = |v_beta| step_time e_beta (where beta wants to go; the paper's formula); symbol e_beta (Eq7); source desired: [HMS94] Eq7 and [HM95] as written (v_beta Delta t e_beta, e_beta the desired direction); velocity: [P] the paper's text ('directed into the direction of motion'), later implementations; one of velocity, desired
+    social_force.ellipse_axis: "velocity"
     # integration step of the semi-implicit Euler scheme [s]; symbol Delta t (integration); source [P] stability test in test/test_core.py; range 0.001 .. 0.5
     social_force.dt: 0.05
 
@@ -158,7 +160,7 @@
     lattice.steps: 5000
     # strength of one marking: each walker adds -q at its site per step [V per step]; symbol q; source [HMS94] delta production term; value [P] (sets the unit of V); range 0.0 .. 1000000.0
     lattice.q: 1.0
-    # durability: markings decay by exp(-1/T) per step [tau]; symbol T; source [HMS94] diffgl; value [P] (pilot, physics.md s. 4); must be > 0.0; range 0.0 .. 1000000000.0
+    # durability: markings decay by exp(-1/T) per step [tau]; symbol T; source [HMS94] diffgl; value [P] (pilot, docs/physics.md, Non-directed trails); must be > 0.0; range 0.0 .. 1000000000.0
     lattice.T: 1000.0
     # friction coefficient: the drift is -(1/gamma) grad V [1/tau]; symbol gamma; source [HMS94] frank1, frank2; value [P]; must be > 0.0; range 0.0 .. 1000000000.0
     lattice.gamma: 1.0
@@ -166,13 +168,17 @@
     lattice.D: 1.75
     # neighbours considered: 3 forward (+-60 deg), 5 (all but back), 6 (all) [sites]; symbol angle of view; source [HMS94] text; 3 = +-60 deg [P]; one of 3, 5, 6; range 1 .. 6
     lattice.view: 3
-    # periodic (torus) or reflecting (walkers stay inside); source [P]; one of periodic, reflecting
+    # periodic (torus; an extension, the paper's lattice has edges) or reflecting (walkers stay inside); source [P]; one of periodic, reflecting
     lattice.boundary: "periodic"
     # all walkers start at the central site, or at uniformly random sites; source [HMS94] Fig. 5 (middle); one of center, uniform
     lattice.start: "center"
     # seed of the random numbers (numpy PCG64); source [P]; range 0 .. 9223372036854775807
     lattice.seed: 0
-    # if > 0, production -q (1 + V/V_max) keeps V >= -V_max; 0 or None = off (then the walkers condense into a few small loops instead of a trail system) [V]; symbol V_max; source [P] cf. G_max of HKM97; 10 q: docs/nondirected.md; range 0.0 .. 1000000000000.0
+    # choice of the next site: 'boltzmann' (extension; D sets theta) or 'paper' (the paper's rule; p_random sets the share of random steps); source boltzmann: [P] extension (weights exp(-V/theta)); paper: [HMS94] verbal rule (strongest marking, random with probability p_random); one of boltzmann, paper
+    lattice.rule: "boltzmann"
+    # rule 'paper' only: probability that a step ignores the markings and goes to a random site of the view [1]; source [HMS94] 'a certain probability'; value [P]: with the paper's linear production 0.2 gives a trail system (top-5 % share 0.6, docs/nondirected.md); range 0.0 .. 1.0
+    lattice.p_random: 0.2
+    # if > 0, production -q (1 + V/V_max) keeps V >= -V_max; 0 or None = off (then the walkers condense into a few small loops instead of a trail system) [V]; symbol V_max; source [P] extension (the paper's production is linear), cf. G_max of HKM97; 10 q: docs/nondirected.md; range 0.0 .. 1000000000000.0
     lattice.saturation: 10.0
     # False: walkers ignore the markings (no-feedback control); the markings are still produced so that they can be measured; source [P] control
     lattice.feedback: true

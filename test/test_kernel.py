@@ -3,8 +3,10 @@
 The reference is written here from the equations, with no part of the fast path:
 every pair of walkers (minimum image in a periodic world), Eq3 (driving term), Eq5-Eq7
 (elliptical repulsion with the exact gradient of b, b's 1/b clamped at forces.B_MIN,
-zero at the foci), the [HM95] perception weight, Eq4 (nearest point of each border
-object within the wall cutoff) and the robot term, summed as Eq8. The fast path
+zero at the foci; the ellipse along the velocity or, ``ellipse_axis: desired``, along
+|v| e_b), the [HM95] perception weight, Eq4 (nearest point of each segment within the
+wall cutoff unless a segment touching it there is nearer: the corner-aware rule of
+borders.py, written here over all segments) and the robot term, summed as Eq8. The fast path
 (neighbours.CellGrid.pack + forces._forces_range, on one thread or two) must give the
 same accelerations to 1e-9 on random crowds, and one thread and two must give the same
 results bit for bit, steps included (threads.py).
@@ -16,6 +18,7 @@ import pytest
 
 from ped_sim_ros.core import SocialForceParams, Simulation
 from ped_sim_ros.core import forces
+from ped_sim_ros.core.borders import TOUCH
 from ped_sim_ros.core.neighbours import strip_key
 from ped_sim_ros.core.space import cell_of
 from ped_sim_ros.core.threads import MIN_ROWS_LIGHT
@@ -47,6 +50,15 @@ def _weighted(e, f, p):
     return w[:, None] * f
 
 
+def _nearest(x, a):
+    """(point, distance, t): the nearest point of segment a = [x0, y0, x1, y1] to x, with
+    its parameter t in [0, 1] along the segment."""
+    u = a[2:] - a[:2]
+    t = float(np.clip((x - a[:2]) @ u / (u @ u), 0.0, 1.0)) if u @ u > 0 else 0.0
+    c = a[:2] + t * u
+    return c, float(np.hypot(*(x - c))), t
+
+
 def reference_accelerations(sim, edes):
     """(accelerations (n, 2), scale (n,), cond (n,)): Eq8 term by term over all pairs,
     borders and robots; scale is the sum of the magnitudes of the terms (the size of the
@@ -60,7 +72,7 @@ def reference_accelerations(sim, edes):
     acc = np.zeros((n, 2))
     scale = np.zeros(n)
     cond = np.zeros(n)
-    segs, objs = sim.segments, sim.segment_objects
+    segs = sim.segments
     for i in range(n):
         e = edes[i]
         drive = (st.v0[i] * e - vel[i]) / st.tau[i]                     # Eq3
@@ -71,7 +83,10 @@ def reference_accelerations(sim, edes):
         if sim.periodic_x:
             L = xmax - xmin
             r[:, 0] -= L * np.round(r[:, 0] / L)
-        s = vel[others] * p.step_time
+        if p.ellipse_axis == "desired":                                # Eq7 as written
+            s = np.hypot(vel[others, 0], vel[others, 1])[:, None] * edes[others] * p.step_time
+        else:
+            s = vel[others] * p.step_time
         b, g, kappa = _ellipse(r, s)
         near = b <= p.cutoff
         f = (p.V0 / p.sigma) * np.exp(-b[near] / p.sigma)[:, None] * g[near]
@@ -85,18 +100,21 @@ def reference_accelerations(sim, edes):
             near = be <= p.cutoff
             f = (sim.robot_V0 / p.sigma) * np.exp(-be[near] / p.sigma)[:, None] * g[near]
             terms.append(_weighted(e, f, p))
-        # borders, Eq4: the nearest point of each border object
-        for o in np.unique(objs):
-            best, q = math.inf, None
-            for a in segs[objs == o]:
-                u = a[2:] - a[:2]
-                t = np.clip((pos[i] - a[:2]) @ u / (u @ u), 0.0, 1.0) if u @ u > 0 else 0.0
-                c = a[:2] + t * u
-                d = float(np.hypot(*(pos[i] - c)))
-                if d < best:
-                    best, q = d, c
-            if q is not None and 0.0 < best <= p.wall_cutoff:
-                terms.append((p.U0 / p.R * math.exp(-best / p.R) * (pos[i] - q) / best)[None])
+        # borders, Eq4: the nearest point of each segment, unless it is an end of the
+        # segment and another segment touching that end (within borders.TOUCH) is nearer
+        # to the walker (equally near: the lower index counts)
+        near_pts = [_nearest(pos[i], a) for a in segs]
+        dist = np.array([d for _, d, _ in near_pts])
+        for k, (q, d, t) in enumerate(near_pts):
+            if not 0.0 < d <= p.wall_cutoff:
+                continue
+            if t <= 0.0 or t >= 1.0:
+                v = segs[k, :2] if t <= 0.0 else segs[k, 2:]
+                touching = [o for o in range(len(segs)) if o != k and
+                            _nearest(v, segs[o])[1] <= TOUCH]
+                if any(dist[o] < d or (dist[o] == d and o < k) for o in touching):
+                    continue
+            terms.append((p.U0 / p.R * math.exp(-d / p.R) * (pos[i] - q) / d)[None])
         allt = np.vstack(terms)
         acc[i] = allt.sum(0)
         scale[i] = np.hypot(allt[:, 0], allt[:, 1]).sum()
@@ -137,6 +155,8 @@ CASES = [
     (3, False, SocialForceParams(step_time=0.4, c=0.3, phi_deg=60.0), 30.0),  # cos phi > 0
     (4, True, SocialForceParams(step_time=0.0, cutoff=1.2), 30.0),
     (5, False, SocialForceParams.preset("calibrated"), 30.0),
+    (7, False, SocialForceParams.preset("hm95"), 30.0),        # the paper's ellipse axis
+    (8, True, SocialForceParams(ellipse_axis="desired"), 30.0),
     # the shortest corridor allowed (twice the reach, 12.7 m), walkers up to 10 m/s:
     # ellipse boxes wider than the period, wrapping round the seam
     (6, True, SocialForceParams(), 12.8),

@@ -1,6 +1,6 @@
 """Measurements of collective phenomena: order parameters, counts, flows.
 
-Definitions follow shared/research/physics.md section 6; each function states its own.
+Definitions follow docs/physics.md, Measures; each function states its own.
 
 Only what PedPy (the pedestrian-dynamics community's analysis library; the optional
 extra ``analysis``, trajectories/pedpy_metrics.py) has no equivalent of is measured

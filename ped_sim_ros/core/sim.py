@@ -164,7 +164,8 @@ _NO_CLOCK = _NoClock()
 
 #: ``BorderField.arrays()`` of a world without borders (the types of a real one)
 _NO_BORDERS = (np.zeros((0, 4)), np.zeros(0, np.int64), np.zeros(2, np.int64),
-               np.zeros(0, np.int64), 0.0, 0.0, 1.0, 1, 1)
+               np.zeros(0, np.int64), 0.0, 0.0, 1.0, 1, 1, np.zeros(1, np.int64),
+               np.zeros(0, np.int64))
 
 
 class Simulation:
@@ -225,6 +226,9 @@ class Simulation:
         self._grid = None
         self._grid_key = None
         self._tables_key = None   # the destination tables of _dest_tables, when built
+        #: the velocities u whose multiple u * step_time was each walker's ellipse axis in
+        #: the last force evaluation (Eq7, ``SocialForceParams.ellipse_axis``)
+        self.axis_velocity = None
 
     # ----------------------------------------------------------------- world
     def _build_borders(self) -> None:
@@ -528,11 +532,14 @@ class Simulation:
         n = st.n
         clock = clock or _NO_CLOCK
         g = self._neighbour_grid()
+        # the ellipses' axes (Eq7): actual velocities or |v| times the desired directions
+        self.axis_velocity = forces.ellipse_steps(st.raw("vel"), edes, n, p.ellipse_axis)
         # Threads pay from about a thousand walkers on; below, their start-up costs more
         # than they save (bench, 1,000 walkers: 0.44 ms on one thread, 0.31 ms on two;
         # a few dozen walkers were measured slower on two threads than on one).
         T = self.threads()
-        pairs = g.pack(st.raw("pos"), st.raw("vel"), n, p.step_time, p.cutoff, threads=T)
+        pairs = g.pack(st.raw("pos"), self.axis_velocity, n, p.step_time, p.cutoff,
+                       threads=T)
         clock.mark("lists")
         kernel, nchunk = pick(forces.SOCIAL_FORCES, n, T)
         crowd = (st.raw("pos"), st.raw("vel"), edes, st.raw("v0"), st.raw("tau"))

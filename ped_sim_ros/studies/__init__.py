@@ -9,7 +9,8 @@ sets), ``criteria`` (pass criteria), ``stats``, ``figures``, ``executor`` (where
 runs go: local processes or a Dask cluster), ``progress``, ``registry`` (experiments by
 name), ``page`` (markdown; ``page_pedpy``: the PedPy parts of it) and ``results``
 (JSON). The fundamental diagram and the bottleneck measure with PedPy
-(trajectories/pedpy_metrics.py, the optional extra ``analysis``). Formulas, sources and the
-provisional suite: shared/research/physics.md sections 5-7 ([HMS94] = the paper,
+(trajectories/pedpy_metrics.py, the optional extra ``analysis``). Formulas, sources and
+the provisional suite: docs/physics.md (Empirical anchors, Measures, Validation)
+([HMS94] = the paper,
 [HM95] = Helbing & Molnar 1995, Weidmann 1993, Seyfried et al. 2009, ...).
 """

@@ -11,6 +11,7 @@ import textwrap
 
 from ped_sim_ros.studies.bottleneck import BN_WIDTHS
 from ped_sim_ros.studies.fundamental import FD_DENSITIES
+from ped_sim_ros.studies.page_params import md_params
 from ped_sim_ros.studies.page_pedpy import (bn_method, bn_pedpy_table, fd_method,
                                             fd_voronoi_table)
 from ped_sim_ros.studies.results import stamp
@@ -80,6 +81,7 @@ run with the pedestrian repulsion off (V0 = 0).
 | Rex–Löwen Φ | {_ms(s['Phi'])} | {_ms(s['Phi_control'])} | {_ms(s['Phi0'])} |
 
 (mean ± sd [min, max] over seeds.) Criteria: {_verdict(r['verdict'])}.
+{_variants_lanes(r)}
 Reference: the paper shows lanes "above a critical pedestrian density" (no numbers;
 HM95 gives snapshots only); the random-mixture level is the control's.
 
@@ -92,6 +94,38 @@ each against its own V0 = 0 control;
 {rows}
 
 {_lanes_density_reading(r['density_sweep'])}
+"""
+
+
+def _variants_lanes(r) -> str:
+    v = r.get("variants") or {}
+    if not v:
+        return ""
+    rows = "\n".join(f"| {n} ({x['params']['ellipse_axis']} axis) | {_ms(x['Y'])} | "
+                     f"{_ms(x['Phi'])} | {_yes(all(x['verdict'].values()))} |"
+                     for n, x in v.items())
+    return f"""
+The same corridor with the default set and both ellipse axes (same seeds):
+
+| set | band index Y | Rex–Löwen Φ | criteria met |
+|---|---|---|---|
+{rows}
+"""
+
+
+def _variants_door(r) -> str:
+    v = r.get("variants") or {}
+    if not v:
+        return ""
+    rows = "\n".join(f"| {n} ({x['params']['ellipse_axis']} axis) | {_ms(x['passings'], 1)} | "
+                     f"{_ms(x['reversals'], 1)} | {_ms(x['z'])} | {_ms(x['z_3m'])} | "
+                     f"{_yes(all(x['verdict'].values()))} |" for n, x in v.items())
+    return f"""
+The same rooms with the default set and both ellipse axes (same seeds):
+
+| set | 1 m: passings | 1 m: reversals | 1 m: z | 3 m: z | criteria met |
+|---|---|---|---|---|---|
+{rows}
 """
 
 
@@ -133,7 +167,9 @@ Control: the wide door, where both directions pass at once.
 |---|---|---|---|---|
 {rows}
 
-Criteria: {_verdict(r['verdict'])}. Reference: the paper's description ("the
+Criteria: {_verdict(r['verdict'])}.
+{_variants_door(r)}
+Reference: the paper's description ("the
 door is subsequently captured by pedestrians who intend to pass the door into the
 opposite direction ... the change of the passing direction may occur several times"); no
 published frequencies.
@@ -228,15 +264,16 @@ a jittered lattice at their desired speeds (N(1.34, 0.26²) truncated to [0.5, 2
 {r['seeds']} seeds per density.
 {fd_method(r)}
 Reference: Weidmann's curve in Kladek form,
-v(ρ) = 1.34 {{1 − exp[−1.913 (1/ρ − 1/5.4)]}} m/s (physics.md §5), evaluated at the
-measured classic density.
+v(ρ) = 1.34 {{1 − exp[−1.913 (1/ρ − 1/5.4)]}} m/s (docs/physics.md, Empirical anchors),
+evaluated at the measured classic density.
 
 {_img(r, out)}
 {hdr}
 {sep}
 {chr(10).join(lines)}
 
-Criteria (physics.md E1): speed decreasing; |v/v_W − 1| ≤ 20 % up to 1.5 /m², ≤ 35 % above.
+Criteria (docs/physics.md, Validation E1): speed decreasing; |v/v_W − 1| ≤ 20 % up to 2 /m²
+(the issue's bound; the first study allowed 35 % above 1.5 /m²).
 {ver}
 
 {fd_voronoi_table(r, FD_DENSITIES)}
@@ -245,7 +282,7 @@ unidirectional stream a walker is pushed *forward* by the one behind as much as 
 held back by the one ahead; with short ellipses (0.4 s) the speed hardly drops with
 density. Longer ellipses, a stronger repulsion and a weaker weight of influences from
 behind (c) restore the drop. Above about 2 /m² the soft potential lets walkers
-overlap and the stream becomes unstable (physics.md §8.8): not a regime this model is
+overlap and the stream becomes unstable (docs/physics.md, Limits of the model): not a regime this model is
 meant for.
 """
 
@@ -271,7 +308,7 @@ def md_bottleneck(r, out):
 {bn_method(r)}
 Reference: specific flow about {r['reference_range'][0]}–{r['reference_range'][1]}
 persons/(m s) and flow linear in width (Seyfried et al. 2009 ~1.9 /(m s) for
-b ≈ 0.8–1.2 m [value from recollection, physics.md §6]; Kretz et al. 2006; Liao et al.
+b ≈ 0.8–1.2 m [value from recollection, docs/physics.md, Empirical anchors]; Kretz et al. 2006; Liao et al.
 2014: linear up to 5 m).
 
 {_img(r, out)}
@@ -291,95 +328,29 @@ metre of *usable* width.
 """
 
 
-def md_params(r, out):
-    keys = ("lanes", "door", "roundabout", "weidmann", "bottleneck")
-    lines = []
-    for c in r["cards"]:
-        flags = " | ".join("**ok**" if c["ok"][k] else "–" for k in keys)
-        fd = " ".join(f"{100 * e:+.0f}" for e in c["fd_rel_err"])
-        bn = " / ".join(_f(v) for v in c["bn_specific"].values())
-        lines.append(
-            f"| {c['label']} | {flags} | {c['Y']:.2f} / {c['Phi']:.2f} | "
-            f"{c['door_passings']:.0f}, {c['door_reversals']:.0f}, {c['door_z_max']:+.1f} | "
-            f"{_f(c['crossing_ratio'])} | {fd} | {bn} |")
-    crit = "\n".join(f"- {k}: {v}" for k, v in r["criteria"].items())
-    allp = ", ".join(r["all_pass"]) or "none"
-    return f"""## One parameter set
-
-Every set below is run through all five checks ({r['seeds']} seeds each, the same
-scenarios as above, shorter statistics): lanes (lanes.yaml geometry), the 1 m door,
-roundabouts (crossing.yaml geometry, 600 s), Weidmann at 0.5, 1, 1.5, 2 /m², bottleneck
-at 1.2 and 2 m. Criteria:
-{crit}
-
-| set | lanes | door | roundabout | Weidmann | bottleneck | Y / Φ | door: passings, reversals, worst z | τ/dwell | speed error % at 0.5, 1, 1.5, 2 /m² | J/b at 1.2 / 2 m |
-|---|---|---|---|---|---|---|---|---|---|---|
-{chr(10).join(lines)}
-
-Sets passing all five: {allp}. Best single set (most checks passed, the calibrated
-one on a tie): **{r['best']}**.
-
-{_params_findings(r)}
-"""
-
-
-def _params_findings(r) -> str:
-    """The conclusions of the study, worded from the cards (nothing assumed)."""
-    cards = {c["label"]: c for c in r["cards"]}
-    hm = [c for c in r["cards"] if c["label"].startswith("HM95, step_time")]
-    keys = ("lanes", "door", "roundabout", "weidmann", "bottleneck")
-
-    def passing(k, cs):
-        return [f"{c['params']['step_time']:g} s" for c in cs if c["ok"][k]] or ["none"]
-    out = ["With the [HM95] values and only the ellipse step time varied, the checks pass at "
-           "these step times: " + "; ".join(f"{k}: {', '.join(passing(k, hm))}" for k in keys)
-           + "."]
-    both = [c for c in hm if c["ok"]["lanes"] and c["ok"]["weidmann"]]
-    out.append("No step time gives lanes and Weidmann's speeds together with the other "
-               "values at [HM95]." if not both else
-               "Step times giving lanes and Weidmann's speeds together: "
-               + ", ".join(f"{c['params']['step_time']:g} s" for c in both) + ".")
-    cal = cards.get("calibrated")
-    if cal:
-        good = [k for k in keys if cal["ok"][k]]
-        bad = [k for k in keys if not cal["ok"][k]]
-        out.append(f"The calibrated set passes {', '.join(good) or 'nothing'}"
-                   + (f" and fails {', '.join(bad)}." if bad else "."))
-        nb = [c for c in r["cards"] if c["label"].startswith("calibrated,")]
-        lost = [f"{c['label'][len('calibrated, '):]} loses "
-                f"{', '.join(k for k in keys if cal['ok'][k] and not c['ok'][k])}"
-                for c in nb if any(cal["ok"][k] and not c["ok"][k] for k in keys)]
-        if lost:
-            out.append("One change at a time from it: " + "; ".join(lost) + ".")
-    rb = [c for c in r["cards"] if c["ok"]["roundabout"]]
-    if rb:
-        out.append("Roundabout persistence is found with: " + ", ".join(
-            c["label"] for c in rb) + (" — none of which passes Weidmann." if not any(
-                c["ok"]["weidmann"] for c in rb) else "."))
-    out.append("Where no set serves all, each bundled scenario names its own "
-               "(`social_force:` section): lanes.yaml and door.yaml the calibrated set, "
-               "crossing.yaml [HM95] with 0.4 s. Mechanisms (interpretation): the "
-               "ellipse of Eq7 is stretched along the walking direction, so in a stream a "
-               "walker is pushed forward by the one behind nearly as much as the one ahead "
-               "holds it back; a stronger V0 and a smaller weight c of influences from "
-               "behind make speeds fall with density, and a shorter wall range R keeps "
-               "1 m doors and exits passable under the stronger repulsion. Longer "
-               "ellipses spoil the lateral sorting that makes lanes and roundabouts.")
-    return "\n\n".join(out)
-
-
 def _trails_reading(r) -> str:
     out = []
     for sw in r["summary"]:
         lam = [x["lambda_mean"] for x in sw["rows"] if x.get("lambda_mean") is not None]
         if not lam:
             continue
-        kind = "trail force" if sw["coupling"] == "force" else "direction coupling"
+        kind = _trail_kind(sw)
         out.append(f"{sw['kind']}, {kind}: λ from {lam[0]:.2f} to {min(lam):.2f}")
     return ("Range of λ over each sweep: " + "; ".join(out) + ". With the paper's trail "
             "force (HMS94) the way system stays close to the direct one up to the "
-            "largest q before the collapse; the HKM97 direction coupling carries it to "
-            "the minimal one. Why, and where the collapse sets in: docs/trails.md.")
+            "largest q before the collapse; the direction coupling with `sideways: true` "
+            "(ours, not in HKM97) carries it to the minimal one; HKM97's full gradient "
+            "(`sideways: false`) turns walkers back towards trail maxima they have passed. "
+            "Why, and where the collapse sets in: docs/trails.md.")
+
+
+def _trail_kind(sw) -> str:
+    """The coupling of one trail sweep as the page names it (``sideways: true`` is ours)."""
+    if sw["coupling"] == "force":
+        return "trail force"
+    if sw.get("sideways", True):   # (results before the flag was recorded: sideways)
+        return "direction coupling, `sideways: true` [P, not in HKM97]"
+    return "direction coupling as HKM97 (`sideways: false`)"
 
 
 def md_trails(r, out):
@@ -392,7 +363,7 @@ def md_trails(r, out):
             f"{x['collapsed']}/{x['seeds']} | {_f(x.get('contacts_per_walker_s'), 4)} |"
             for x in sw["rows"])
         label = ("paper's trail force (HMS94 V_tot), sweep of q [1/s]" if sw["coupling"] ==
-                 "force" else "HKM97 direction coupling (sideways), sweep of kappa [m]")
+                 "force" else f"{_trail_kind(sw)}, sweep of kappa [m]")
         parts.append(f"{sw['kind']}, {label}:\n\n| {key} | λ mean [min, max] | collapsed | "
                      f"contact s per walker |\n|---|---|---|---|\n{lines}\n")
     imgs = "".join(_img(r, out, k) for k in range(len(r.get("figures", []))))
@@ -402,11 +373,16 @@ def md_trails(r, out):
 
 `way_systems.sweep.q_sweep` on the way systems of config/triangle.yaml and square.yaml (a = 30 m,
 0.1 walkers/s per ordered pair of entries, T = 400 s, footprint 1 m; all settings and
-their reasons in docs/trails.md), {r['seeds']} seeds per value. λ = (L − L_minimal) /
+their reasons in docs/trails.md), {r['seeds']} seeds per value. The 1 m footprint is
+wider than the repulsion's 0.3 m, so the paper's Q = −q V_int does not hold here; with
+the paper's footprint neighbouring trails never reach each other before the crowd
+collapses (docs/trails.md, the triangle with the paper's footprint). The direction
+coupling's `sideways: true` keeps only the part of grad G_vis across a walker's own
+direction: our variant [P], not in HKM97, whose full gradient is the last table. λ = (L − L_minimal) /
 (L_direct − L_minimal) of the thresholded trail network: 1 = direct way system, 0 =
 minimal (Steiner) one; "collapsed" = the crowd piled up to 3x its free-flow number.
-Reference: {r['reference']}. Pictures: the direction coupling at its largest kappa,
-seed 1.
+Reference: {r['reference']}. Pictures: the direction coupling (`sideways: true`) at its
+largest kappa, seed 1.
 
 {imgs}
 {chr(10).join(parts)}{errs}
@@ -421,14 +397,25 @@ def md_nondirected(r, out):
         f"{st['coverage']['mean'][i]:.3f} |" for i, (d, x) in enumerate(zip(r["D"], r["D_over_Dcrit"])))
     c = r["control"]
     p = r["params"]
+    n_bar = p["n_walkers"] / (p["size"][0] * p["size"][1])
+    nqt = n_bar * p["q"] * p["T"] / p["gamma"]
+    sat = p.get("saturation") or 0.0
+    ref = (f"D_crit = n̄ q T / γ = {nqt:.3g} without saturation; with the saturation "
+           f"V_max = {sat:g}, s = n̄ q T / V_max = {n_bar * p['q'] * p['T'] / sat:.3g}: "
+           f"D_crit = n̄ q T / [γ (1 + s)²] = {r['d_crit_theory']:.3g}" if sat > 0 else
+           f"D_crit = n̄ q T / γ = {r['d_crit_theory']:.3g}")
     return f"""## Non-directed trails (paper Fig. 5)
 
 `nondirected.sweep_D` on config/nondirected.yaml: {p['n_walkers']} walkers on a
 {p['size'][0]} x {p['size'][1]} triangular lattice, {p['steps']} steps, q = {p['q']:g},
 T = {p['T']:g}, γ = {p['gamma']:g}, {r['n_seeds']} seeds; control without feedback.
-Reference: linear stability, D_crit = n̄ q T / γ = {r['d_crit_theory']:.3g}
-(physics.md §4); the paper: "the density of trails increases with D, and above a critical
-value no distinct trails".
+This run uses three extensions of the paper (docs/nondirected.md): the Boltzmann
+choice rule (`rule: {p.get('rule', 'boltzmann')}`), the saturation V_max
+(`saturation: {sat:g}`; the paper's production is linear) and the periodic boundary
+(`boundary: {p['boundary']}`). The paper's own rule is in the second table.
+Reference: linear stability (docs/physics.md, "Non-directed trails"), {ref}; the
+paper: "the density of trails increases with D, and above a critical value no distinct
+trails".
 
 {_img(r, out)}
 | D | D / D_crit | top-5 % share | coverage |
@@ -440,6 +427,30 @@ Measured D_crit (half-way crossing of the top-5 % share): {_f(r['d_crit_measured
 (ratio to theory {_f(r['ratio_measured_theory'])}); from the fluctuations above D_crit:
 {_f(r.get('d_crit_fluctuation'), 3)} (ratio {_f(r.get('ratio_fluctuation_theory'))}).
 Details: docs/nondirected.md.
+{_md_paper_rule(r.get('paper_rule'))}"""
+
+
+def _md_paper_rule(pr) -> str:
+    if not pr:
+        return ""
+    lines = "\n".join(
+        f"| {row['p_random']:g} | {row['top5_share']['mean']:.3f} ± {row['top5_share']['sd']:.3f}"
+        f" | {row['coverage']['mean']:.3f} | {row['n_segments']['mean']:.1f} |"
+        for row in pr["rows"])
+    c = pr["control"]
+    return f"""
+### The paper's rule (`rule: paper`)
+
+The walkers step "towards the strongest marking, but, due to the fluctuations, with a
+certain probability [...] make a random decision": with probability p_random a random
+site of the view, else the most strongly marked one. Linear production (no saturation),
+a lattice with edges (`boundary: reflecting`), the same walkers, lattice and steps,
+{len(pr['seeds'])} seeds. The share of random steps plays the part of D.
+
+| p_random | top-5 % share | coverage | trail segments |
+|---|---|---|---|
+{lines}
+| control (no feedback) | {c['top5_share']['mean']:.3f} ± {c['top5_share']['sd']:.3f} | {c['coverage']['mean']:.3f} | {c['n_segments']['mean']:.1f} |
 """
 
 
@@ -455,9 +466,13 @@ def section_md(res: dict, out: str | None) -> str:
 # --------------------------------------------------------------------------- page
 
 def _sets_table() -> str:
-    keys = ("step_time", "V0", "sigma", "tau", "c", "phi_deg", "U0", "R")
+    keys = ("step_time", "V0", "sigma", "tau", "c", "phi_deg", "U0", "R", "ellipse_axis",
+            "noise")
     names = list(PARAMETER_SETS)
-    lines = [f"| {k} | " + " | ".join(f"{PARAMETER_SETS[n][k]:g}" for n in names) + " |"
+
+    def cell(v):
+        return v if isinstance(v, str) else f"{v:g}"
+    lines = [f"| {k} | " + " | ".join(cell(PARAMETER_SETS[n][k]) for n in names) + " |"
              for k in keys]
     return ("| parameter | " + " | ".join(names) + " |\n|---" * 1 + "|---" * len(names)
             + "|\n" + "\n".join(lines))
@@ -468,39 +483,63 @@ def _summary_rows(results: dict) -> str:
     r = results.get("lanes")
     if r:
         s = r["summary"]
-        rows.append(f"| lanes (Fig. 2) | band index Y / Rex–Löwen Φ, 60–180 s | "
+        rows.append(f"| lanes (Fig. 2), {r['set'] or 'scenario'} | band index Y / Rex–Löwen Φ, 60–180 s | "
                     f"{s['Y']['mean']:.2f} / {s['Phi']['mean']:.2f} | control V0 = 0: "
                     f"{s['Y_control']['mean']:.2f} / {s['Phi_control']['mean']:.2f} | "
                     f"{_yes(all(r['verdict'].values()))} |")
+        for n, v in (r.get("variants") or {}).items():
+            rows.append(f"| lanes, {n} | Y / Φ | "
+                        f"{v['Y']['mean']:.2f} / {v['Phi']['mean']:.2f} | as above | "
+                        f"{_yes(all(v['verdict'].values()))} |")
     r = results.get("door")
     if r:
         one = next(b for b in r["by_width"] if b["width"] == 1.0)
         w = r["by_width"][-1]
-        rows.append(f"| door oscillation (Fig. 3) | 1 m door: runs-test z, reversals | "
+        rows.append(f"| door oscillation (Fig. 3), {r['set'] or 'scenario'} | 1 m door: runs-test z, reversals | "
                     f"z {one['z']['mean']:.1f} (worst {one['z']['max']:.1f}), "
                     f"{one['reversals']['mean']:.0f} reversals | {w['width']:g} m door: z "
                     f"{w['z']['mean']:+.1f} | {_yes(all(r['verdict'].values()))} |")
+        for n, v in (r.get("variants") or {}).items():
+            rows.append(f"| door, {n} | 1 m: z, reversals | "
+                        f"z {v['z']['mean']:.1f}, {v['reversals']['mean']:.0f} reversals | "
+                        f"3 m door: z {v['z_3m']['mean']:+.1f} | "
+                        f"{_yes(all(v['verdict'].values()))} |")
     r = results.get("crossing")
     if r:
         c = r["conditions"]
-        rows.append(f"| roundabouts (Fig. 4) | τ_Ω / dwell | "
+        rows.append(f"| roundabouts (Fig. 4), {r['set'] or 'scenario'} | τ_Ω / dwell | "
                     f"{c['four flows']['summary']['ratio']['mean']:.2f} | controls ≤ "
                     f"{r['control_ratio_max']:.2f} | {_yes(all(r['verdict'].values()))} |")
+        for n, cc in c.items():
+            if n.endswith(" set") and "default" in n:
+                ratio = cc["summary"]["ratio"]["mean"]
+                rows.append(f"| roundabouts, {n[len('four flows, '):]} | τ_Ω / dwell | "
+                            f"{ratio:.2f} | ≥ 0.8 | {_yes(ratio >= 0.8)} |")
     r = results.get("fundamental")
     if r:
-        n, c = next(iter(r["curves"].items()))
-        errs = ", ".join(f"{100 * x['rel_err']:+.0f}" for x in c["rows"])
-        rows.append(f"| fundamental diagram | speed vs Weidmann, % at "
-                    f"{', '.join(f'{d:g}' for d in FD_DENSITIES)} /m² | {errs} | "
-                    f"Weidmann 1993 | {_yes(all(c['verdict'].values()))} |")
+        for n, c in list(r["curves"].items())[:2]:
+            errs = ", ".join(f"{100 * x['rel_err']:+.0f}" for x in c["rows"])
+            rows.append(f"| fundamental diagram, {n} | speed vs Weidmann, % at "
+                        f"{', '.join(f'{d:g}' for d in FD_DENSITIES)} /m² | {errs} | "
+                        f"Weidmann 1993 | {_yes(all(c['verdict'].values()))} |")
     r = results.get("bottleneck")
     if r:
-        n, c = next(iter(r["curves"].items()))
-        sp = ", ".join(_f(x["specific"]) if x["specific"] is not None else "clogged"
-                       for x in c["rows"])
-        rows.append(f"| bottleneck | J/b /(m s) at b = {', '.join(f'{w:g}' for w in BN_WIDTHS)} m; "
-                    f"R² | {sp}; R² {_f(c['fit']['r2'], 3)} | 1.2–2.0, linear | "
-                    f"{_yes(all(c['verdict'].values()))} |")
+        for n, c in list(r["curves"].items())[:2]:
+            sp = ", ".join(_f(x["specific"]) if x["specific"] is not None else "clogged"
+                           for x in c["rows"])
+            rows.append(f"| bottleneck, {n} | J/b /(m s) at b = "
+                        f"{', '.join(f'{w:g}' for w in BN_WIDTHS)} m; R² | {sp}; R² "
+                        f"{_f(c['fit']['r2'], 3)} | 1.2–2.0, linear | "
+                        f"{_yes(all(c['verdict'].values()))} |")
+    r = results.get("params")
+    if r:
+        for c in r["cards"][:2]:
+            m = c["measures"]
+            ho = ", ".join("no" if t is None else f"{t:.1f} s" for t in m["head_on_passed_s"])
+            rows.append(f"| head-on pair, {c['label']} | passes (time) | {ho} | ≤ 10 s | "
+                        f"{_yes(c['ok']['head_on'])} |")
+            rows.append(f"| walls, {c['label']} | walkers through a wall (door scene) | "
+                        f"{m['wall_violations']} | 0 | {_yes(c['ok']['walls'])} |")
     r = results.get("nondirected")
     if r:
         rows.append(f"| non-directed trails (Fig. 5) | D_crit measured / theory | "
@@ -512,7 +551,7 @@ def _summary_rows(results: dict) -> str:
                 continue
             lam = [x["lambda_mean"] for x in sw["rows"] if x.get("lambda_mean") is not None]
             if lam:
-                rows.append(f"| trails, triangle, {sw['coupling']} coupling | λ, smallest → "
+                rows.append(f"| trails, triangle, {_trail_kind(sw)} | λ, smallest → "
                             f"largest {sw['key']} | {lam[0]:.2f} → {lam[-1]:.2f} | "
                             f"1 (direct) → 0 (minimal), HKM97 | – |")
     return "\n".join(rows)
@@ -557,20 +596,23 @@ parameter set. Code: `ped_sim_ros/studies/` (one module per experiment: runs, co
 figures), `ped_sim_ros/core/metrics.py` (order parameters),
 `ped_sim_ros/trajectories/pedpy_metrics.py` (what PedPy measures: fundamental diagram,
 bottleneck), `test/test_phenomena.py` (the same phenomena as short tests with
-thresholds). Formulas and sources: physics.md sections 5–7 in the project notes.
+thresholds). Formulas and sources: docs/physics.md.
 
 ## Parameter sets
 
 | | | |
 |---|---|---|
-| HM95 | the published values (Helbing & Molnár 1995) | current `SocialForceParams` defaults |
-| HM95, step_time 0.4 s | ellipse step of later implementations | `config/crossing.yaml` |
-| calibrated | best single set of the parameter study below | `config/lanes.yaml`, `config/door.yaml`, fundamental diagram, bottleneck |
+| default | `SocialForceParams()`, chosen by the search of "One parameter set" | `sim_node`'s defaults, the bundled scenarios unless they name a preset |
+| default, other axis | the same with the other ellipse axis of Eq7 (`ellipse_axis: desired`, speed times e_b: the paper's Eq7 as written; the default's `velocity` is the paper's text, "directed into the direction of motion") | shown beside the default everywhere |
+| HM95 | the published values (Helbing & Molnár 1995), Eq7 as written (desired axis), no fluctuations | `preset: hm95` |
+| HM95, step_time 0.4 s | ellipse step of later implementations, velocity axis | `preset: hm95_step04` |
+| calibrated | best set of the first parameter study | `preset: calibrated` |
 
 {_sets_table()}
 
 All: desired speeds N(1.34, 0.26²) truncated to [0.5, 2.2] m/s, v_max = 1.3 v0, field of
-view 2φ = 200°, integration step 0.05 s, interaction cutoff b ≤ 2 m, no noise.
+view 2φ = 200°, integration step 0.05 s, interaction cutoff b ≤ 2 m; noise is the
+fluctuation strength of Eq1 (m/s^1.5).
 
 ## Summary
 
