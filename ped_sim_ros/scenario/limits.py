@@ -78,10 +78,10 @@ ROS_MAP_RESOLUTION = 0.1
 #: headless run refuses arrivals beyond it as the node does by default.
 MAX_WALKERS = 200_000
 #: Initial walkers per m^2 of free source area: Weidmann's jam density rho_max = 5.4 /m^2
-#: (shared/research/physics.md s. 5), where the fundamental diagram's speed reaches 0.
+#: (docs/physics.md, Empirical anchors), where the fundamental diagram's speed reaches 0.
 MAX_DENSITY = 5.4
 #: Arrivals per second of one flow: 5x the 19 /s of a 10 m wide bottleneck at the
-#: largest measured specific flow (1.9 /(m s), physics.md s. 5). The scheduler makes
+#: largest measured specific flow (1.9 /(m s), docs/physics.md, Empirical anchors). The scheduler makes
 #: one Python iteration per arrival.
 MAX_RATE = 100.0
 #: Flows of a scenario (the largest experiment has 12; each flow costs a Python loop
