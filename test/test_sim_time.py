@@ -230,8 +230,8 @@ def test_scenario_node_with_use_sim_time_follows_sim_time_and_its_duration(
             seen["n"] = len(msgs)
             return first
 
-        i0 = c.count(f"{NS}/pedestrians_cloud")
-        seen["n"] = i0
+        # every frame counts, from the first: older walkers are told apart by their ids
+        # (the arrival due at t0 could reach us before "running" was read from the log)
         c.wait(lambda: len(collect()) >= 6, what="the first arrivals")
         # pause mid-run for about a second of wall time (20 frozen /clock messages at
         # publish_rate 20 per wall second): the flows must not spawn meanwhile

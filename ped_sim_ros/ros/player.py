@@ -311,8 +311,8 @@ class PlayerNode(Node):
 
 def _play(node: PlayerNode, ros: context.Session, prog: str = "player_node") -> int:
     """Play until the end of the file (or a stop signal), then say what was played:
-    exit code 0, or 1 with one line saying why when no message was (``player_node``
-    and ``ped-sim replay`` alike)."""
+    exit code 0, or 1 with one line saying why when the replay ran and no message was
+    played (``player_node`` and ``ped-sim replay`` alike); stopped by a signal, 0."""
     node.start()
     try:
         ros.spin(node, until=lambda: 0 if node.done.is_set() else None, poll_s=0.05)
@@ -325,7 +325,9 @@ def _play(node: PlayerNode, ros: context.Session, prog: str = "player_node") -> 
     if node.published == 0:
         print(f"{prog}: replayed 0 messages: {_why_nothing(node, ros.stop)}",
               file=sys.stderr)
-        return 1
+        # told to stop (SIGINT/SIGTERM, as a launch system does) is a clean shutdown,
+        # exit 0 (issue 11); a replay that ran and played nothing is a failure
+        return 0 if ros.stop.is_set() else 1
     return 0
 
 
