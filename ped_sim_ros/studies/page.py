@@ -5,55 +5,19 @@ of the run that writes the page.
 """
 from __future__ import annotations
 
-import math
 import os
 import textwrap
 
 from ped_sim_ros.studies.bottleneck import BN_WIDTHS
 from ped_sim_ros.studies.fundamental import FD_DENSITIES
+from ped_sim_ros.studies.page_format import (image_link, mean_sd, num, params_line, verdict,
+                                             yes)
 from ped_sim_ros.studies.page_params import md_params
 from ped_sim_ros.studies.page_pedpy import (bn_method, bn_pedpy_table, fd_method,
                                             fd_voronoi_table)
+from ped_sim_ros.studies.page_trails import md_nondirected, md_trails, trail_kind
 from ped_sim_ros.studies.results import stamp
 from ped_sim_ros.studies.sets import CALIBRATED, PARAMETER_SETS
-
-
-def _f(x, nd=2, pct=False):
-    if x is None or (isinstance(x, float) and not math.isfinite(x)):
-        return "–"
-    if pct:
-        return f"{100 * x:+.0f} %"
-    return f"{x:.{nd}f}"
-
-
-def _ms(d, nd=2):
-    """'mean ± sd [min, max]' of a metrics summary."""
-    if not d or d.get("mean") is None:
-        return "–"
-    return f"{d['mean']:.{nd}f} ± {d['sd']:.{nd}f} [{d['min']:.{nd}f}, {d['max']:.{nd}f}]"
-
-
-def _yes(b):
-    return "**yes**" if b else "no"
-
-
-def _img(res, out, k=0):
-    figs = [f for f in res.get("figures", []) if f]
-    if len(figs) <= k:
-        return ""
-    rel = os.path.join(os.path.basename(os.path.normpath(out)), os.path.basename(figs[k])) \
-        if out else figs[k]
-    return f"![{res['name']}]({rel})\n"
-
-
-def _params_line(p: dict, name: str = "") -> str:
-    s = ", ".join(f"{k} {v:g}" for k, v in p.items() if k in
-                  ("step_time", "V0", "sigma", "tau", "c", "U0", "R"))
-    return f"{name + ': ' if name else ''}{s} (dt {p['dt']:g} s, cutoff {p['cutoff']:g} m)"
-
-
-def _verdict(v: dict) -> str:
-    return "; ".join(f"{k}: {_yes(b)}" for k, b in v.items())
 
 
 # --------------------------------------------------------------------------- sections
@@ -68,19 +32,19 @@ def md_lanes(r, out):
 
 Scenario `config/lanes.yaml`: periodic corridor 50 x 10 m, 75 walkers east + 75 west,
 placed uniformly at random, {r['duration_s']} s, {r['seeds']} seeds. Parameters
-({r['set'] or 'scenario'}): {_params_line(r['params'])}.
+({r['set'] or 'scenario'}): {params_line(r['params'])}.
 Measured every 2 s: band index Y (Yamori 1998, strips 0.3 m stepped by 0.1 m, weighted
 form; `metrics.band_index`) and Rex–Löwen Φ (Δ = 0.6 m over the whole corridor;
 `metrics.lane_order`); means over {r['window_s'][0]}–{r['window_s'][1]} s. Control: the same
 run with the pedestrian repulsion off (V0 = 0).
 
-{_img(r, out)}{_img(r, out, 1)}
+{image_link(r, out)}{image_link(r, out, 1)}
 | | social force | control V0 = 0 | at t = 0 |
 |---|---|---|---|
-| band index Y | {_ms(s['Y'])} | {_ms(s['Y_control'])} | {_ms(s['Y0'])} |
-| Rex–Löwen Φ | {_ms(s['Phi'])} | {_ms(s['Phi_control'])} | {_ms(s['Phi0'])} |
+| band index Y | {mean_sd(s['Y'])} | {mean_sd(s['Y_control'])} | {mean_sd(s['Y0'])} |
+| Rex–Löwen Φ | {mean_sd(s['Phi'])} | {mean_sd(s['Phi_control'])} | {mean_sd(s['Phi0'])} |
 
-(mean ± sd [min, max] over seeds.) Criteria: {_verdict(r['verdict'])}.
+(mean ± sd [min, max] over seeds.) Criteria: {verdict(r['verdict'])}.
 {_variants_lanes(r)}
 Reference: the paper shows lanes "above a critical pedestrian density" (no numbers;
 HM95 gives snapshots only); the random-mixture level is the control's.
@@ -101,8 +65,8 @@ def _variants_lanes(r) -> str:
     v = r.get("variants") or {}
     if not v:
         return ""
-    rows = "\n".join(f"| {n} ({x['params']['ellipse_axis']} axis) | {_ms(x['Y'])} | "
-                     f"{_ms(x['Phi'])} | {_yes(all(x['verdict'].values()))} |"
+    rows = "\n".join(f"| {n} ({x['params']['ellipse_axis']} axis) | {mean_sd(x['Y'])} | "
+                     f"{mean_sd(x['Phi'])} | {yes(all(x['verdict'].values()))} |"
                      for n, x in v.items())
     return f"""
 The same corridor with the default set and both ellipse axes (same seeds):
@@ -117,9 +81,9 @@ def _variants_door(r) -> str:
     v = r.get("variants") or {}
     if not v:
         return ""
-    rows = "\n".join(f"| {n} ({x['params']['ellipse_axis']} axis) | {_ms(x['passings'], 1)} | "
-                     f"{_ms(x['reversals'], 1)} | {_ms(x['z'])} | {_ms(x['z_3m'])} | "
-                     f"{_yes(all(x['verdict'].values()))} |" for n, x in v.items())
+    rows = "\n".join(f"| {n} ({x['params']['ellipse_axis']} axis) | {mean_sd(x['passings'], 1)} | "
+                     f"{mean_sd(x['reversals'], 1)} | {mean_sd(x['z'])} | {mean_sd(x['z_3m'])} | "
+                     f"{yes(all(x['verdict'].values()))} |" for n, x in v.items())
     return f"""
 The same rooms with the default set and both ellipse axes (same seeds):
 
@@ -150,24 +114,24 @@ def _lanes_density_reading(dens) -> str:
 
 def md_door(r, out):
     rows = "\n".join(
-        f"| {b['width']:g} | {_ms(b['passings'], 1)} | {_ms(b['reversals'], 1)} | "
-        f"{_ms(b['z'])} | {_f(b['mean_burst']['mean'], 1)} |" for b in r["by_width"])
+        f"| {b['width']:g} | {mean_sd(b['passings'], 1)} | {mean_sd(b['reversals'], 1)} | "
+        f"{mean_sd(b['z'])} | {num(b['mean_burst']['mean'], 1)} |" for b in r["by_width"])
     return f"""## Oscillations at a narrow door (paper Fig. 3)
 
 Scenario `config/door.yaml`: two 10 x 10 m rooms, zero-thickness partition at x = 10 with
 a centred door, 50 walkers in each room heading for the far part of the other room,
 {r['duration_s']} s, {r['seeds']} seeds per width. Parameters ({r['set'] or 'scenario'}):
-{_params_line(r['params'])}. A passing is a walker's first crossing of the door line;
+{params_line(r['params'])}. A passing is a walker's first crossing of the door line;
 their signs in time order are tested for clustering with the Wald–Wolfowitz runs test
 (`metrics.runs_test`: z = (runs − μ)/σ; z ≪ 0 = same-direction passings come in bursts).
 Control: the wide door, where both directions pass at once.
 
-{_img(r, out)}{_img(r, out, 1)}
+{image_link(r, out)}{image_link(r, out, 1)}
 | door width m | passings | reversals | runs-test z | mean burst length |
 |---|---|---|---|---|
 {rows}
 
-Criteria: {_verdict(r['verdict'])}.
+Criteria: {verdict(r['verdict'])}.
 {_variants_door(r)}
 Reference: the paper's description ("the
 door is subsequently captured by pedestrians who intend to pass the door into the
@@ -180,16 +144,16 @@ def md_crossing(r, out):
     rows = []
     for name, c in r["conditions"].items():
         s = c["summary"]
-        rows.append(f"| {name} | {_ms(s['ratio'])} | {_ms(s['tau'], 1)} | "
-                    f"{_ms(s['dwell'], 1)} | {_ms(s['rms_window'])} | "
-                    f"{_f(s['sign_changes']['mean'], 1)} | {_f(s['walkers_mean']['mean'], 0)} |")
+        rows.append(f"| {name} | {mean_sd(s['ratio'])} | {mean_sd(s['tau'], 1)} | "
+                    f"{mean_sd(s['dwell'], 1)} | {mean_sd(s['rms_window'])} | "
+                    f"{num(s['sign_changes']['mean'], 1)} | {num(s['walkers_mean']['mean'], 0)} |")
     rows = "\n".join(rows)
     return f"""## Roundabout traffic at an intersection (paper Fig. 4)
 
 Scenario `config/crossing.yaml`: two 4 m corridors crossing in a 40 x 40 m plus, four
 Poisson inflows of {r['rate_per_flow']:g} walkers/s (one from each end to the opposite
 end), {r['duration_s']:g} s, {r['seeds']} seeds. Parameters ({r['set'] or 'scenario'}):
-{_params_line(r['params'])}.
+{params_line(r['params'])}.
 
 Measure. Ω = ⟨ẑ·(r − c) × v /(|r − c||v|)⟩ over the walkers inside the 4 x 4 m crossing
 square every 0.5 s (`metrics.rotation_order`; +1 = all anticlockwise). Even walkers going
@@ -203,12 +167,12 @@ windows (changes of the sense of rotation). Controls: repulsion off (walkers cro
 independently), only two perpendicular flows (no counterflow), and the calibrated set of
 lanes/door.
 
-{_img(r, out)}{_img(r, out, 1)}
+{image_link(r, out)}{image_link(r, out, 1)}
 | condition | τ/dwell | τ s | dwell s | rms of 10 s Ω | sign changes (of 54 windows) | walkers in world |
 |---|---|---|---|---|---|---|
 {rows}
 
-Criteria: {_verdict(r['verdict'])} (largest control ratio {_f(r['control_ratio_max'])}).
+Criteria: {verdict(r['verdict'])} (largest control ratio {num(r['control_ratio_max'])}).
 
 {_crossing_reading(r)}
 """
@@ -228,7 +192,7 @@ def _crossing_reading(r) -> str:
                f"{m['rms_window']['mean']:.2f}, so |Ω| rarely reaches 0.3.")
     else:
         txt = ("Reading: the roundabout criteria are not all met in this run "
-               f"({_verdict(v)}); the paper's roundabouts are not reproduced here.")
+               f"({verdict(v)}); the paper's roundabouts are not reproduced here.")
     cal = c.get("four flows, calibrated set")
     if cal:
         s = cal["summary"]
@@ -252,10 +216,10 @@ def md_fundamental(r, out):
         cells = []
         for n in names:
             row = r["curves"][n]["rows"][i]
-            cells.append(f"{row['density']:.2f}, {row['speed']:.2f} ({_f(row['rel_err'], pct=True)})")
+            cells.append(f"{row['density']:.2f}, {row['speed']:.2f} ({num(row['rel_err'], pct=True)})")
         w = r["curves"][names[0]]["rows"][i]["weidmann"]
         lines.append(f"| {rho:g} | " + " | ".join(cells) + f" | {w:.2f} |")
-    ver = "\n".join(f"- {n}: {_verdict(c['verdict'])} ({_params_line(c['params'])})"
+    ver = "\n".join(f"- {n}: {verdict(c['verdict'])} ({params_line(c['params'])})"
                     for n, c in r["curves"].items())
     return f"""## Fundamental diagram (Weidmann 1993)
 
@@ -267,7 +231,7 @@ Reference: Weidmann's curve in Kladek form,
 v(ρ) = 1.34 {{1 − exp[−1.913 (1/ρ − 1/5.4)]}} m/s (docs/physics.md, Empirical anchors),
 evaluated at the measured classic density.
 
-{_img(r, out)}
+{image_link(r, out)}
 {hdr}
 {sep}
 {chr(10).join(lines)}
@@ -291,15 +255,15 @@ def md_bottleneck(r, out):
     lines = []
     for name, c in r["curves"].items():
         cells = " | ".join(
-            f"{_f(row['flow']['mean'])} ({_f(row['specific'])})"
+            f"{num(row['flow']['mean'])} ({num(row['specific'])})"
             + (f" clogged {row['clogged_seeds']}/{len(row['passed'])}" if row['clogged_seeds'] else "")
             for row in c["rows"])
         f = c["fit"]
-        b0 = _f(c["b0"])
-        lines.append(f"| {name} | {cells} | {_f(f['slope'])} | {b0} | {_f(f['r2'], 3)} |")
+        b0 = num(c["b0"])
+        lines.append(f"| {name} | {cells} | {num(f['slope'])} | {b0} | {num(f['r2'], 3)} |")
     widths = " | ".join(f"b = {w:g} m: J 1/s (J/b)" for w in BN_WIDTHS)
     sep = "|---" * (len(BN_WIDTHS) + 4) + "|"
-    ver = "\n".join(f"- {n}: {_verdict(c['verdict'])}" for n, c in r["curves"].items())
+    ver = "\n".join(f"- {n}: {verdict(c['verdict'])}" for n, c in r["curves"].items())
     return f"""## Bottleneck flow
 
 {r['walkers']} walkers leave a 10 x 10 m room through a centred exit of width b into a
@@ -311,7 +275,7 @@ persons/(m s) and flow linear in width (Seyfried et al. 2009 ~1.9 /(m s) for
 b ≈ 0.8–1.2 m [value from recollection, docs/physics.md, Empirical anchors]; Kretz et al. 2006; Liao et al.
 2014: linear up to 5 m).
 
-{_img(r, out)}
+{image_link(r, out)}
 | set | {widths} | slope 1/(m s) | b0 = −intercept/slope m | R² |
 {sep}
 {lines and chr(10).join(lines)}
@@ -325,132 +289,6 @@ potential U0 exp(−d/R) takes away at the two door posts (with R = 0.2 m a walk
 facing a 0.8 m gap feels 2 x 50 e^(−2.5) m/s² backwards from the posts, more than the
 driving v0/τ = 2.7 m/s²); a shorter wall range R shrinks b0. The slope is the flow per
 metre of *usable* width.
-"""
-
-
-def _trails_reading(r) -> str:
-    out = []
-    for sw in r["summary"]:
-        lam = [x["lambda_mean"] for x in sw["rows"] if x.get("lambda_mean") is not None]
-        if not lam:
-            continue
-        kind = _trail_kind(sw)
-        out.append(f"{sw['kind']}, {kind}: λ from {lam[0]:.2f} to {min(lam):.2f}")
-    return ("Range of λ over each sweep: " + "; ".join(out) + ". With the paper's trail "
-            "force (HMS94) the way system stays close to the direct one up to the "
-            "largest q before the collapse; the direction coupling with `sideways: true` "
-            "(ours, not in HKM97) carries it to the minimal one; HKM97's full gradient "
-            "(`sideways: false`) turns walkers back towards trail maxima they have passed. "
-            "Why, and where the collapse sets in: docs/trails.md.")
-
-
-def _trail_kind(sw) -> str:
-    """The coupling of one trail sweep as the page names it (``sideways: true`` is ours)."""
-    if sw["coupling"] == "force":
-        return "trail force"
-    if sw.get("sideways", True):   # (results before the flag was recorded: sideways)
-        return "direction coupling, `sideways: true` [P, not in HKM97]"
-    return "direction coupling as HKM97 (`sideways: false`)"
-
-
-def md_trails(r, out):
-    parts = []
-    for sw in r["summary"]:
-        key = sw["key"]
-        lines = "\n".join(
-            f"| {x.get(key, x.get('q')):g} | {_f(x.get('lambda_mean'), 3)} "
-            f"[{_f(x.get('lambda_min'), 3)}, {_f(x.get('lambda_max'), 3)}] | "
-            f"{x['collapsed']}/{x['seeds']} | {_f(x.get('contacts_per_walker_s'), 4)} |"
-            for x in sw["rows"])
-        label = ("paper's trail force (HMS94 V_tot), sweep of q [1/s]" if sw["coupling"] ==
-                 "force" else f"{_trail_kind(sw)}, sweep of kappa [m]")
-        parts.append(f"{sw['kind']}, {label}:\n\n| {key} | λ mean [min, max] | collapsed | "
-                     f"contact s per walker |\n|---|---|---|---|\n{lines}\n")
-    imgs = "".join(_img(r, out, k) for k in range(len(r.get("figures", []))))
-    errs = ("\nPicture errors: " + "; ".join(r["picture_errors"]) + "\n") \
-        if r.get("picture_errors") else ""
-    return f"""## Trails (way systems)
-
-`way_systems.sweep.q_sweep` on the way systems of config/triangle.yaml and square.yaml (a = 30 m,
-0.1 walkers/s per ordered pair of entries, T = 400 s, footprint 1 m; all settings and
-their reasons in docs/trails.md), {r['seeds']} seeds per value. The 1 m footprint is
-wider than the repulsion's 0.3 m, so the paper's Q = −q V_int does not hold here; with
-the paper's footprint neighbouring trails never reach each other before the crowd
-collapses (docs/trails.md, the triangle with the paper's footprint). The direction
-coupling's `sideways: true` keeps only the part of grad G_vis across a walker's own
-direction: our variant [P], not in HKM97, whose full gradient is the last table. λ = (L − L_minimal) /
-(L_direct − L_minimal) of the thresholded trail network: 1 = direct way system, 0 =
-minimal (Steiner) one; "collapsed" = the crowd piled up to 3x its free-flow number.
-Reference: {r['reference']}. Pictures: the direction coupling (`sideways: true`) at its
-largest kappa, seed 1.
-
-{imgs}
-{chr(10).join(parts)}{errs}
-{_trails_reading(r)}
-"""
-
-
-def md_nondirected(r, out):
-    st = r["stats"]
-    lines = "\n".join(
-        f"| {d:.3g} | {x:.2f} | {st['top5_share']['mean'][i]:.3f} ± {st['top5_share']['sd'][i]:.3f} | "
-        f"{st['coverage']['mean'][i]:.3f} |" for i, (d, x) in enumerate(zip(r["D"], r["D_over_Dcrit"])))
-    c = r["control"]
-    p = r["params"]
-    n_bar = p["n_walkers"] / (p["size"][0] * p["size"][1])
-    nqt = n_bar * p["q"] * p["T"] / p["gamma"]
-    sat = p.get("saturation") or 0.0
-    ref = (f"D_crit = n̄ q T / γ = {nqt:.3g} without saturation; with the saturation "
-           f"V_max = {sat:g}, s = n̄ q T / V_max = {n_bar * p['q'] * p['T'] / sat:.3g}: "
-           f"D_crit = n̄ q T / [γ (1 + s)²] = {r['d_crit_theory']:.3g}" if sat > 0 else
-           f"D_crit = n̄ q T / γ = {r['d_crit_theory']:.3g}")
-    return f"""## Non-directed trails (paper Fig. 5)
-
-`nondirected.sweep_D` on config/nondirected.yaml: {p['n_walkers']} walkers on a
-{p['size'][0]} x {p['size'][1]} triangular lattice, {p['steps']} steps, q = {p['q']:g},
-T = {p['T']:g}, γ = {p['gamma']:g}, {r['n_seeds']} seeds; control without feedback.
-This run uses three extensions of the paper (docs/nondirected.md): the Boltzmann
-choice rule (`rule: {p.get('rule', 'boltzmann')}`), the saturation V_max
-(`saturation: {sat:g}`; the paper's production is linear) and the periodic boundary
-(`boundary: {p['boundary']}`). The paper's own rule is in the second table.
-Reference: linear stability (docs/physics.md, "Non-directed trails"), {ref}; the
-paper: "the density of trails increases with D, and above a critical value no distinct
-trails".
-
-{_img(r, out)}
-| D | D / D_crit | top-5 % share | coverage |
-|---|---|---|---|
-{lines}
-| control | | {c['top5_share']['mean']:.3f} ± {c['top5_share']['sd']:.3f} | {c['coverage']['mean']:.3f} |
-
-Measured D_crit (half-way crossing of the top-5 % share): {_f(r['d_crit_measured'], 3)}
-(ratio to theory {_f(r['ratio_measured_theory'])}); from the fluctuations above D_crit:
-{_f(r.get('d_crit_fluctuation'), 3)} (ratio {_f(r.get('ratio_fluctuation_theory'))}).
-Details: docs/nondirected.md.
-{_md_paper_rule(r.get('paper_rule'))}"""
-
-
-def _md_paper_rule(pr) -> str:
-    if not pr:
-        return ""
-    lines = "\n".join(
-        f"| {row['p_random']:g} | {row['top5_share']['mean']:.3f} ± {row['top5_share']['sd']:.3f}"
-        f" | {row['coverage']['mean']:.3f} | {row['n_segments']['mean']:.1f} |"
-        for row in pr["rows"])
-    c = pr["control"]
-    return f"""
-### The paper's rule (`rule: paper`)
-
-The walkers step "towards the strongest marking, but, due to the fluctuations, with a
-certain probability [...] make a random decision": with probability p_random a random
-site of the view, else the most strongly marked one. Linear production (no saturation),
-a lattice with edges (`boundary: reflecting`), the same walkers, lattice and steps,
-{len(pr['seeds'])} seeds. The share of random steps plays the part of D.
-
-| p_random | top-5 % share | coverage | trail segments |
-|---|---|---|---|
-{lines}
-| control (no feedback) | {c['top5_share']['mean']:.3f} ± {c['top5_share']['sd']:.3f} | {c['coverage']['mean']:.3f} | {c['n_segments']['mean']:.1f} |
 """
 
 
@@ -486,11 +324,11 @@ def _summary_rows(results: dict) -> str:
         rows.append(f"| lanes (Fig. 2), {r['set'] or 'scenario'} | band index Y / Rex–Löwen Φ, 60–180 s | "
                     f"{s['Y']['mean']:.2f} / {s['Phi']['mean']:.2f} | control V0 = 0: "
                     f"{s['Y_control']['mean']:.2f} / {s['Phi_control']['mean']:.2f} | "
-                    f"{_yes(all(r['verdict'].values()))} |")
+                    f"{yes(all(r['verdict'].values()))} |")
         for n, v in (r.get("variants") or {}).items():
             rows.append(f"| lanes, {n} | Y / Φ | "
                         f"{v['Y']['mean']:.2f} / {v['Phi']['mean']:.2f} | as above | "
-                        f"{_yes(all(v['verdict'].values()))} |")
+                        f"{yes(all(v['verdict'].values()))} |")
     r = results.get("door")
     if r:
         one = next(b for b in r["by_width"] if b["width"] == 1.0)
@@ -498,52 +336,52 @@ def _summary_rows(results: dict) -> str:
         rows.append(f"| door oscillation (Fig. 3), {r['set'] or 'scenario'} | 1 m door: runs-test z, reversals | "
                     f"z {one['z']['mean']:.1f} (worst {one['z']['max']:.1f}), "
                     f"{one['reversals']['mean']:.0f} reversals | {w['width']:g} m door: z "
-                    f"{w['z']['mean']:+.1f} | {_yes(all(r['verdict'].values()))} |")
+                    f"{w['z']['mean']:+.1f} | {yes(all(r['verdict'].values()))} |")
         for n, v in (r.get("variants") or {}).items():
             rows.append(f"| door, {n} | 1 m: z, reversals | "
                         f"z {v['z']['mean']:.1f}, {v['reversals']['mean']:.0f} reversals | "
                         f"3 m door: z {v['z_3m']['mean']:+.1f} | "
-                        f"{_yes(all(v['verdict'].values()))} |")
+                        f"{yes(all(v['verdict'].values()))} |")
     r = results.get("crossing")
     if r:
         c = r["conditions"]
         rows.append(f"| roundabouts (Fig. 4), {r['set'] or 'scenario'} | τ_Ω / dwell | "
                     f"{c['four flows']['summary']['ratio']['mean']:.2f} | controls ≤ "
-                    f"{r['control_ratio_max']:.2f} | {_yes(all(r['verdict'].values()))} |")
+                    f"{r['control_ratio_max']:.2f} | {yes(all(r['verdict'].values()))} |")
         for n, cc in c.items():
             if n.endswith(" set") and "default" in n:
                 ratio = cc["summary"]["ratio"]["mean"]
                 rows.append(f"| roundabouts, {n[len('four flows, '):]} | τ_Ω / dwell | "
-                            f"{ratio:.2f} | ≥ 0.8 | {_yes(ratio >= 0.8)} |")
+                            f"{ratio:.2f} | ≥ 0.8 | {yes(ratio >= 0.8)} |")
     r = results.get("fundamental")
     if r:
         for n, c in list(r["curves"].items())[:2]:
             errs = ", ".join(f"{100 * x['rel_err']:+.0f}" for x in c["rows"])
             rows.append(f"| fundamental diagram, {n} | speed vs Weidmann, % at "
                         f"{', '.join(f'{d:g}' for d in FD_DENSITIES)} /m² | {errs} | "
-                        f"Weidmann 1993 | {_yes(all(c['verdict'].values()))} |")
+                        f"Weidmann 1993 | {yes(all(c['verdict'].values()))} |")
     r = results.get("bottleneck")
     if r:
         for n, c in list(r["curves"].items())[:2]:
-            sp = ", ".join(_f(x["specific"]) if x["specific"] is not None else "clogged"
+            sp = ", ".join(num(x["specific"]) if x["specific"] is not None else "clogged"
                            for x in c["rows"])
             rows.append(f"| bottleneck, {n} | J/b /(m s) at b = "
                         f"{', '.join(f'{w:g}' for w in BN_WIDTHS)} m; R² | {sp}; R² "
-                        f"{_f(c['fit']['r2'], 3)} | 1.2–2.0, linear | "
-                        f"{_yes(all(c['verdict'].values()))} |")
+                        f"{num(c['fit']['r2'], 3)} | 1.2–2.0, linear | "
+                        f"{yes(all(c['verdict'].values()))} |")
     r = results.get("params")
     if r:
         for c in r["cards"][:2]:
             m = c["measures"]
             ho = ", ".join("no" if t is None else f"{t:.1f} s" for t in m["head_on_passed_s"])
             rows.append(f"| head-on pair, {c['label']} | passes (time) | {ho} | ≤ 10 s | "
-                        f"{_yes(c['ok']['head_on'])} |")
+                        f"{yes(c['ok']['head_on'])} |")
             rows.append(f"| walls, {c['label']} | walkers through a wall (door scene) | "
-                        f"{m['wall_violations']} | 0 | {_yes(c['ok']['walls'])} |")
+                        f"{m['wall_violations']} | 0 | {yes(c['ok']['walls'])} |")
     r = results.get("nondirected")
     if r:
         rows.append(f"| non-directed trails (Fig. 5) | D_crit measured / theory | "
-                    f"{_f(r['ratio_measured_theory'])} | 1 (linear stability) | – |")
+                    f"{num(r['ratio_measured_theory'])} | 1 (linear stability) | – |")
     r = results.get("trails")
     if r:
         for sw in r["summary"]:
@@ -551,7 +389,7 @@ def _summary_rows(results: dict) -> str:
                 continue
             lam = [x["lambda_mean"] for x in sw["rows"] if x.get("lambda_mean") is not None]
             if lam:
-                rows.append(f"| trails, triangle, {_trail_kind(sw)} | λ, smallest → "
+                rows.append(f"| trails, triangle, {trail_kind(sw)} | λ, smallest → "
                             f"largest {sw['key']} | {lam[0]:.2f} → {lam[-1]:.2f} | "
                             f"1 (direct) → 0 (minimal), HKM97 | – |")
     return "\n".join(rows)
