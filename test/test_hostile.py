@@ -372,7 +372,7 @@ def test_ros_node_parameters_agree_with_the_limits():
 
 def test_headless_run_caps_live_walkers_as_the_node_does():
     from ped_sim_ros.core.flows import FlowScheduler
-    from ped_sim_ros.core.sim import ScenarioRun
+    from ped_sim_ros.core.scenario_run import ScenarioRun
     sc = scenario_from_dict({"world": {"bounds": [0, 0, 40, 40]}, "flows": [
         {"source": {"rect": [1, 1, 39, 39]}, "direction": [1, 0], "initial": 40,
          "rate": 100.0, "process": "regular"}]})

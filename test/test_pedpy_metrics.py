@@ -14,7 +14,7 @@ import pytest
 pedpy = pytest.importorskip("pedpy")
 
 from ped_sim_ros.core import metrics  # noqa: E402
-from ped_sim_ros.core.sim import ScenarioRun  # noqa: E402
+from ped_sim_ros.core.scenario_run import ScenarioRun  # noqa: E402
 from ped_sim_ros.scenario import bundled, load_scenario  # noqa: E402
 from ped_sim_ros.studies import bottleneck as bn  # noqa: E402
 from ped_sim_ros.studies import fundamental as fdm  # noqa: E402

@@ -13,7 +13,8 @@ import pytest
 
 from ped_sim_ros.core.geometry import polygon_area
 from ped_sim_ros.core.params import SocialForceParams
-from ped_sim_ros.core.sim import ScenarioRun, Simulation
+from ped_sim_ros.core.scenario_run import ScenarioRun
+from ped_sim_ros.core.sim import Simulation
 from ped_sim_ros.scenario import load_scenario, scenario_from_dict
 from ped_sim_ros.trajectories import (ExportError, FrameRecorder, Polygon, Trajectories,
                                       TrajectoryError, read_csv, unwrap_x, write_csv,

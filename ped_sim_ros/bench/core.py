@@ -5,7 +5,7 @@ It times blocks of ``Simulation.sort_every`` steps (each block holds one sort of
 state, so the sort is paid as in a long run) until ``budget_s`` of wall time or
 ``max_blocks`` blocks, and reports the *fastest* block: the machine is shared, and other
 processes only ever add time. Beside ms per step: ms per simulated second, ns per
-walker and step, and where the step goes (``core.sim.StepClock``):
+walker and step, and where the step goes (``core.step_clock.StepClock``):
 
   list_build   the ellipse cell lists (neighbours.CellGrid.pack)
   pair_forces  the pair kernel without its border part (Eq3, Eq5-Eq7, robots)
@@ -24,7 +24,7 @@ import time
 
 from ped_sim_ros.bench.cases import run_case
 from ped_sim_ros.bench.scenes import corridor
-from ped_sim_ros.core.sim import StepClock
+from ped_sim_ros.core.step_clock import StepClock
 
 #: issue 15: ms per step on both cores, (N, density) -> target
 TARGETS_MS = {(10000, 0.5): 2.0, (10000, 2.0): 3.5, (100000, 0.5): 35.0,

@@ -30,7 +30,7 @@ import numpy as np
 from ped_sim_ros.cli.outputs import file_problem, first_problem
 from ped_sim_ros.cli.scenario_arg import load_scenario_arg
 from ped_sim_ros.cli.trajectories_arg import add_trajectory_arguments
-from ped_sim_ros.core.sim import ScenarioRun
+from ped_sim_ros.core.scenario_run import ScenarioRun
 from ped_sim_ros.core.trail import TrailField
 from ped_sim_ros.ros.mcap.errors import McapWriteError
 from ped_sim_ros.scenario.guard import MEMORY_HELP, check_cli

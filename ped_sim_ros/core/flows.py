@@ -4,7 +4,7 @@ Each flow (``scenario.Flow``: ``initial``, ``rate``, ``process``, ``start``, ``s
 brings an initial crowd at t = 0 and then arrivals at ``rate`` per second between
 ``start`` and ``stop``, as a Poisson process (exponential gaps) or regularly (one every
 1/rate s). ``FlowScheduler`` draws the schedule from its own seeded generator, so the
-headless ``sim.ScenarioRun`` and the ROS scenario node inject the same walkers at the
+headless ``scenario_run.ScenarioRun`` and the ROS scenario node inject the same walkers at the
 same times for the same seed.
 """
 from __future__ import annotations

@@ -6,18 +6,20 @@
     ids = sim.add_walkers(xy, route=r, flow=0)
     sim.step(100)
 
-A step: the desired directions e_a (towards each walker's destination, along a
-``routes.RouteField`` where walls stand between), the accelerations of [HMS94] Eq8
-(``forces``, on the cell lists of ``neighbours`` and the ``borders``), the integrator
+A step: the desired directions e_a (``destinations``: towards each walker's
+destination, along a ``routes.RouteField`` where walls stand between), the
+accelerations of [HMS94] Eq8 (``forces``, on the cell lists of ``neighbours`` and the
+``borders``), the integrator
 (``integrate``), the wall guard (``borders.guard_crossings``), the footprint guard
 (``contacts.guard_footprints``: no walker steps its body, a disc of ``body_radius``,
 into a robot's footprint), then arrivals. Every part runs over chunks of rows on all
 cores from ``parallel_min`` walkers on, with the same results as on one core
 (``threads``); every ``sort_every`` steps the state is re-sorted by cell
 (``CrowdState.permute``: ids move with their rows), so that the kernels read
-neighbours one after the other whatever the order walkers came in.
-``ScenarioRun`` turns a scenario (``ped_sim_ros.scenario``) into a Simulation and feeds
-it the walkers of its flows (``flows.FlowScheduler``).
+neighbours one after the other whatever the order walkers came in; ``timings``
+takes a ``step_clock.StepClock`` that times the phases (the benchmark's shares).
+``scenario_run.ScenarioRun`` turns a scenario (``ped_sim_ros.scenario``) into a
+Simulation and feeds it the walkers of its flows.
 
 No ROS here: the ROS node (``ped_sim_ros.ros.sim_node``) and the CLI drive this class.
 Randomness (desired speeds, fluctuations, spawn positions) comes from one seeded
@@ -26,27 +28,24 @@ Randomness (desired speeds, fluctuations, spawn positions) comes from one seeded
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass
 
 import numpy as np
-from numba import get_num_threads, njit, prange
+from numba import get_num_threads
 
 from . import forces, spawning
 from .borders import BorderField, world_borders
 from .contacts import BODY_RADIUS, guard_footprints
+from .destinations import (ARRIVED, DESIRED, DIRECTION, Destination, Route, area_to_table,
+                           dest_distance)
 from .geometry import point_in_polygon
 from .integrate import ADVANCE
 from .neighbours import CellGrid, insertion_cell
 from .params import SocialForceParams
-from .flows import FlowScheduler
-from .routes import RouteField, route_direction
-from .spawning import SpawnError, SpawnSpec
+from .routes import RouteField
 from .state import CrowdState
-from .threads import chunk, pick, twins
-
-# destination kinds in the numba tables
-_RECT, _CIRCLE, _DIRECTION = 0, 1, 2
+from .step_clock import NO_CLOCK
+from .threads import pick
 
 #: Steps between two sorts of the state by cell, and the crowd size from which it is
 #: sorted. Measured (corridor of bench.py, 0.5 /m^2, one thread, CPU time per step,
@@ -58,42 +57,6 @@ _RECT, _CIRCLE, _DIRECTION = 0, 1, 2
 SORT_EVERY = 20
 SORT_MIN = 2000
 
-
-@dataclass
-class Destination:
-    """Where walkers head: an area (rect/circle/point) or a fixed direction."""
-
-    kind: int
-    param: tuple          # rect: x0,y0,x1,y1; circle: x,y,r; direction: ex,ey
-    radius: float = 0.5   # arrival tolerance, m (distance to the area)
-    route: int = -1       # index of the route field, -1 = straight line
-    area: object = None   # the original Area object (for drawing, ROS replies)
-
-
-@dataclass
-class Route:
-    destinations: list
-    on_arrival: str = "remove"   # remove | loop | stop
-
-
-def _area_to_table(area, radius):
-    """Map an Area-like object (kind + data) to a destination row."""
-    kind = getattr(area, "kind", None)
-    data = getattr(area, "data", None)
-    if kind == "rect":
-        x0, y0, x1, y1 = (float(v) for v in data)
-        return _RECT, (min(x0, x1), min(y0, y1), max(x0, x1), max(y0, y1))
-    if kind == "circle":
-        x, y, r = (float(v) for v in data)
-        return _CIRCLE, (x, y, r, 0.0)
-    if kind == "point":
-        x, y = (float(v) for v in data)
-        return _CIRCLE, (x, y, 0.0, 0.0)
-    if kind == "polygon":
-        pts = np.asarray(data, float)
-        lo, hi = pts.min(0), pts.max(0)
-        return _RECT, (lo[0], lo[1], hi[0], hi[1])
-    raise ValueError(f"unsupported destination area {area!r}")
 
 
 @dataclass
@@ -112,55 +75,6 @@ class WorldPlan:
     route_index: list
 
 
-class StepClock:
-    """Wall time of the phases of ``Simulation.step`` (``sim.timings = StepClock()``):
-    seconds[phase] accumulates over the steps taken; ``steps`` counts them, ``total``
-    their whole time. With ``split_borders`` the pair kernel runs a second time, without
-    borders, into a scratch array, so that the bench can split the forces between pairs
-    and borders; that run is left out of ``total``. Phases: sort, desired, lists,
-    forces, forces_without_borders (not counted), extra_forces, integration, arrivals,
-    post_step."""
-
-    def __init__(self, split_borders: bool = False):
-        self.split_borders = bool(split_borders)
-        self.seconds: dict[str, float] = {}
-        self.steps = 0
-        self.total = 0.0
-        self._t = self._t0 = 0.0
-        self._skipped = 0.0
-
-    def start(self) -> None:
-        self._t = self._t0 = time.perf_counter()
-        self._skipped = 0.0
-
-    def mark(self, phase: str, counted: bool = True) -> None:
-        t = time.perf_counter()
-        self.seconds[phase] = self.seconds.get(phase, 0.0) + (t - self._t)
-        if not counted:
-            self._skipped += t - self._t
-        self._t = t
-
-    def stop(self) -> None:
-        self.total += time.perf_counter() - self._t0 - self._skipped
-        self.steps += 1
-
-
-class _NoClock:
-    """The clock of an untimed step: does nothing."""
-
-    split_borders = False
-
-    def start(self) -> None:
-        pass
-
-    def mark(self, phase: str, counted: bool = True) -> None:
-        pass
-
-    def stop(self) -> None:
-        pass
-
-
-_NO_CLOCK = _NoClock()
 
 #: ``BorderField.arrays()`` of a world without borders (the types of a real one)
 _NO_BORDERS = (np.zeros((0, 4)), np.zeros(0, np.int64), np.zeros(2, np.int64),
@@ -252,7 +166,7 @@ class Simulation:
                                                    self.params.wall_cutoff)
         fields, index = [], []
         for d in self.destinations:
-            if d.route >= 0 or (not borders.empty and d.kind != _DIRECTION):
+            if d.route >= 0 or (not borders.empty and d.kind != DIRECTION):
                 index.append(len(fields))
                 fields.append(self._make_route(d, b, borders))
             else:
@@ -328,9 +242,9 @@ class Simulation:
             nrm = float(np.hypot(*e))
             if not math.isfinite(nrm) or nrm == 0:
                 raise ValueError(f"direction: expected a non-zero finite vector, got {direction}")
-            d = Destination(_DIRECTION, (e[0] / nrm, e[1] / nrm, 0.0, 0.0), 0.0, -1, None)
+            d = Destination(DIRECTION, (e[0] / nrm, e[1] / nrm, 0.0, 0.0), 0.0, -1, None)
         else:
-            kind, param = _area_to_table(area, radius)
+            kind, param = area_to_table(area, radius)
             d = Destination(kind, param, float(radius), -1, area)
             if not self.borders.empty:
                 d.route = len(self._route_fields)
@@ -341,7 +255,7 @@ class Simulation:
 
     def _make_route(self, d: Destination, bounds=None, borders=None) -> RouteField:
         def goal_mask(centers):
-            dist = _dest_distance(np.ascontiguousarray(centers, np.float64), d.kind,
+            dist = dest_distance(np.ascontiguousarray(centers, np.float64), d.kind,
                                   np.array(d.param, np.float64))
             return dist <= max(d.radius, 0.5 * self.route_resolution)
         return RouteField(self.bounds if bounds is None else bounds,
@@ -499,7 +413,7 @@ class Simulation:
         dkind, dparam, droute, _ = self._dest_tables()
         rf = self._route_fields[0] if self._route_fields else None
         rx0, ry0, rres = (rf.x0, rf.y0, rf.res) if rf else (0.0, 0.0, 1.0)
-        kern, nchunk = pick(_DESIRED, n, self.threads(), light=True)
+        kern, nchunk = pick(DESIRED, n, self.threads(), light=True)
         kern(self.state.raw("pos"), self.state.raw("dest"), n, dkind, dparam, droute,
              self._route_stack, rx0, ry0, rres, self.periodic_x, out, nchunk)
         for hook in self.direction_hooks:
@@ -530,7 +444,7 @@ class Simulation:
     def _accelerations(self, edes: np.ndarray, acc: np.ndarray, clock=None) -> None:
         st, p = self.state, self.params
         n = st.n
-        clock = clock or _NO_CLOCK
+        clock = clock or NO_CLOCK
         g = self._neighbour_grid()
         # the ellipses' axes (Eq7): actual velocities or |v| times the desired directions
         self.axis_velocity = forces.ellipse_steps(st.raw("vel"), edes, n, p.ellipse_axis)
@@ -571,7 +485,7 @@ class Simulation:
     def _step_once(self) -> None:
         st, p = self.state, self.params
         n = st.n
-        clock = self.timings if self.timings is not None else _NO_CLOCK
+        clock = self.timings if self.timings is not None else NO_CLOCK
         clock.start()
         if n:
             if n >= self.sort_min and self.sort_every > 0 and \
@@ -619,7 +533,7 @@ class Simulation:
         # 1: arrived; 2: far outside the world, lost to it (removed too); 3: both
         flag = np.zeros(st.n, np.int8)
         xmin, ymin, xmax, ymax = self.bounds
-        kern, nchunk = pick(_ARRIVED, st.n, self.threads(), light=True)
+        kern, nchunk = pick(ARRIVED, st.n, self.threads(), light=True)
         kern(st.raw("pos"), st.raw("dest"), st.n, dkind, dparam, dradius,
              (xmin - 5.0, ymin - 5.0, xmax + 5.0, ymax + 5.0), flag, nchunk)
         hit = np.nonzero(flag)[0]
@@ -644,152 +558,3 @@ class Simulation:
         if remove:
             removed = st.remove_rows(np.array(remove))
             self.removed_log.append(removed)
-
-
-@njit(cache=True)
-def _nearest_in_dest(px, py, kind, p):
-    if kind == 0:
-        return min(max(px, p[0]), p[2]), min(max(py, p[1]), p[3])
-    dx = px - p[0]
-    dy = py - p[1]
-    d = math.sqrt(dx * dx + dy * dy)
-    if d <= p[2] or d == 0.0:
-        return px, py
-    return p[0] + dx * p[2] / d, p[1] + dy * p[2] / d
-
-
-@njit(cache=True)
-def _dest_distance(points, kind, param):
-    """Distance from each point to a destination area (0 inside), as the kernels see it."""
-    out = np.empty(points.shape[0])
-    p = np.asarray(param, np.float64)
-    for i in range(points.shape[0]):
-        qx, qy = _nearest_in_dest(points[i, 0], points[i, 1], kind, p)
-        out[i] = math.sqrt((qx - points[i, 0]) ** 2 + (qy - points[i, 1]) ** 2)
-    return out
-
-
-def _desired(pos, dest, n, dkind, dparam, droute, rstack, rx0, ry0, rres, periodic, out,
-             nchunk):
-    """e_a of Eq3: towards the nearest point of the destination area, or along the route
-    field where walls stand between (fast marching, routes.RouteField), or a fixed
-    direction. Rows in ``nchunk`` chunks (threads.py)."""
-    for t in prange(nchunk):
-        lo, hi = chunk(t, nchunk, n)
-        for i in range(lo, hi):
-            d = dest[i]
-            k = dkind[d]
-            if k == 2:
-                out[i, 0] = dparam[d, 0]
-                out[i, 1] = dparam[d, 1]
-                continue
-            px = pos[i, 0]
-            py = pos[i, 1]
-            r = droute[d]
-            if r >= 0:
-                gx, gy = route_direction(rstack[r], px, py, rx0, ry0, rres)
-                if gx != 0.0 or gy != 0.0:
-                    out[i, 0] = gx
-                    out[i, 1] = gy
-                    continue
-            qx, qy = _nearest_in_dest(px, py, k, dparam[d])
-            dx = qx - px
-            dy = qy - py
-            nrm = math.sqrt(dx * dx + dy * dy)
-            if nrm > 1e-9:
-                out[i, 0] = dx / nrm
-                out[i, 1] = dy / nrm
-            else:
-                out[i, 0] = 0.0
-                out[i, 1] = 0.0
-
-
-def _arrived(pos, dest, n, dkind, dparam, dradius, box, flag, nchunk):
-    """flag[i] |= 1 where walker i reached its destination (within its radius), |= 2
-    where it is outside ``box`` (xmin, ymin, xmax, ymax); rows in ``nchunk`` chunks."""
-    bx0, by0, bx1, by1 = box
-    for t in prange(nchunk):
-        lo, hi = chunk(t, nchunk, n)
-        for i in range(lo, hi):
-            px = pos[i, 0]
-            py = pos[i, 1]
-            f = 0
-            if px < bx0 or px > bx1 or py < by0 or py > by1:
-                f = 2
-            d = dest[i]
-            k = dkind[d]
-            if k != 2:
-                qx, qy = _nearest_in_dest(px, py, k, dparam[d])
-                if (qx - px) ** 2 + (qy - py) ** 2 <= dradius[d] ** 2:
-                    f |= 1
-            flag[i] = f
-
-
-_DESIRED = twins(_desired)
-_ARRIVED = twins(_arrived)
-
-
-class ScenarioRun:
-    """A scenario turned into a Simulation with its destinations, routes and schedule.
-
-    ``inject(i, k)`` places k walkers of flow i in its source area (walkable points, at
-    least 0.4 m apart where space allows); ``advance(seconds)`` steps the physics and
-    injects scheduled arrivals. The ROS scenario node does the same through services.
-    ``max_walkers``: arrivals beyond this many live walkers are refused (counted in
-    ``refused``), as the ROS node's max_walkers does; None = no cap.
-    """
-
-    def __init__(self, scenario, seed: int | None = None, parallel: bool = True,
-                 max_walkers: int | None = None):
-        self.scenario = scenario
-        self.max_walkers = max_walkers
-        w = scenario.world
-        self.seed = scenario.seed if seed is None else int(seed)
-        self.sim = Simulation(w.bounds, walls=w.walls, obstacles=w.obstacles,
-                              occupancy=w.map, periodic_x=w.periodic_x,
-                              params=scenario.social_force, seed=self.seed,
-                              parallel=parallel)
-        self.flow_routes = []
-        for f in scenario.flows:
-            if f.direction is not None:
-                dests = [self.sim.add_destination(direction=f.direction)]
-            else:
-                dests = [self.sim.add_destination(area=g, radius=f.goal_radius)
-                         for g in f.goals]
-            # scenario "next" = stay at the last goal once reached
-            on = {"next": "stop"}.get(f.on_arrival, f.on_arrival)
-            self.flow_routes.append(self.sim.add_route(dests, on))
-        self.schedule = FlowScheduler(scenario.flows, self.seed)
-        self.refused = 0
-        for i, k in self.schedule.initial():
-            self.inject(i, k)
-
-    def inject(self, i: int, k: int) -> np.ndarray:
-        """Place up to k walkers of flow i in its source area with the placement of the
-        node's spawn service (core/spawning.py: walkable, spaced; the flow's route was
-        made once, above); their ids. Unlike the node, walkers that cannot reach the
-        goal are not left out. Those that find no walkable free spot count as refused."""
-        f = self.scenario.flows[i]
-        if self.max_walkers is not None and self.sim.state.n + k > self.max_walkers:
-            room = max(0, self.max_walkers - self.sim.state.n)
-            self.refused += k - room
-            k = room
-            if k == 0:
-                return np.zeros(0, np.int64)
-        spec = SpawnSpec(label=f.name, source=f.source, count=k, speed=f.speed, flow=i)
-        try:
-            xy = spawning.positions(self.sim, spec, clearance=spawning.FLOW_CLEARANCE)
-        except SpawnError:  # not one free spot
-            xy = np.zeros((0, 2))
-        self.refused += k - len(xy)
-        return spawning.add(self.sim, spec, xy, self.flow_routes[i])
-
-    def advance(self, seconds: float) -> None:
-        """Advance by ``seconds`` rounded to whole integration steps."""
-        self.advance_steps(int(round(seconds / self.sim.params.dt)))
-
-    def advance_steps(self, steps: int) -> None:
-        for _ in range(int(steps)):
-            self.sim.step(1)
-            for i, k in self.schedule.due(self.sim.time):
-                self.inject(i, k)

@@ -1,5 +1,5 @@
 """Placing walkers: one implementation for the simulation node's spawn services
-(ros/sim_node.py) and for the flows of the headless ScenarioRun (core/sim.py).
+(ros/sim_node.py) and for the flows of the headless ScenarioRun (core/scenario_run.py).
 
 * :class:`SpawnSpec` is one request: a start point, or a source area and a count; a
   route of goal areas or a direction; desired speeds. ros/services.py parses ROS

@@ -15,7 +15,8 @@ import numpy as np
 import yaml
 
 from ped_sim_ros.core.params import SocialForceParams
-from ped_sim_ros.core.sim import ScenarioRun, Simulation
+from ped_sim_ros.core.scenario_run import ScenarioRun
+from ped_sim_ros.core.sim import Simulation
 from ped_sim_ros.scenario import bundled, scenario_from_dict
 
 

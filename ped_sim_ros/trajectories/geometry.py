@@ -1,6 +1,6 @@
 """The walkable area of a world as one polygon with holes (what JuPedSim and PedPy use).
 
-Our worlds (scenario/schema.py ``World``, core/sim.py ``Simulation``) are a bounds
+Our worlds (scenario/model.py ``World``, core/sim.py ``Simulation``) are a bounds
 rectangle, zero-thickness walls (open polylines), obstacles (closed polygons) and
 optionally the blocked cells of an occupancy map. JuPedSim's SQLite format and PedPy's
 ``WalkableArea`` want a single polygon with holes, so:

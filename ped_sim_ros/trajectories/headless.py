@@ -1,6 +1,6 @@
 """Trajectories straight from a core run (no ROS, no MCAP): ``FrameRecorder``.
 
-    rec = FrameRecorder(run.sim, every=k)     # run: core.sim.ScenarioRun (or a Simulation)
+    rec = FrameRecorder(run.sim, every=k)     # run: core.scenario_run.ScenarioRun (or a Simulation)
     run.advance(60)                           # frames are taken while it steps
     traj = rec.trajectories(world=scenario.world)
 

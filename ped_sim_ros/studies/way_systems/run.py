@@ -6,7 +6,7 @@ import dataclasses
 import math
 import os
 
-from ped_sim_ros.core.sim import ScenarioRun
+from ped_sim_ros.core.scenario_run import ScenarioRun
 from ped_sim_ros.core.trail import TrailField
 from ped_sim_ros.scenario import load_scenario
 from ped_sim_ros.studies.figures import draw_trail_picture
