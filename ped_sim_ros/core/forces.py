@@ -133,6 +133,22 @@ def pair_force(rx, ry, sx, sy, V0, sigma):
 
 
 @njit(cache=True)
+def robot_force(rx, ry, sx, sy, radius, V0, sigma, b_cut):
+    """Force of a robot on a walker at r = (rx, ry) from the robot's centre, unweighted:
+    the robot repels as a pedestrian would (Eq5-Eq7, its ellipse along s = its velocity
+    times step_time) whose body has ``radius``: V0 exp(-(b - radius)^+ / sigma).
+    (0, 0) beyond the cutoff b_cut. The crowd kernel and core/socnav.py share it."""
+    b, gbx, gby = ellipse_b_grad(rx, ry, sx, sy)
+    be = b - radius
+    if be < 0.0:
+        be = 0.0
+    if be > b_cut:
+        return 0.0, 0.0
+    m = V0 / sigma * math.exp(-be / sigma)
+    return m * gbx, m * gby
+
+
+@njit(cache=True)
 def view_weight(ex, ey, fx, fy, cos_phi, c):
     """Perception weight w(e, -f) of [HM95]: 1 inside the view cone, c outside."""
     fn = math.sqrt(fx * fx + fy * fy)
@@ -322,17 +338,11 @@ def _forces_range(lo, hi, acc, crowd, pairs, law, borders, robots):
         for r in range(rob_pos.shape[0]):
             rx = px - rob_pos[r, 0]
             ry = py - rob_pos[r, 1]
-            sx = rob_vel[r, 0] * step_time
-            sy = rob_vel[r, 1] * step_time
-            b, gbx, gby = ellipse_b_grad(rx, ry, sx, sy)
-            be = b - rob_radius[r]
-            if be < 0.0:
-                be = 0.0
-            if be > b_cut:
+            fx, fy = robot_force(rx, ry, rob_vel[r, 0] * step_time,
+                                 rob_vel[r, 1] * step_time, rob_radius[r], V0_robot,
+                                 sigma, b_cut)
+            if fx == 0.0 and fy == 0.0:
                 continue
-            m = V0_robot / sigma * math.exp(-be / sigma)
-            fx = m * gbx
-            fy = m * gby
             w = view_weight(ex, ey, fx, fy, cos_phi, c)
             ax += w * fx
             ay += w * fy

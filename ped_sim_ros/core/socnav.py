@@ -71,7 +71,7 @@ import numpy as np
 from numba import njit
 
 from .contacts import BODY_RADIUS, footprint_overlaps
-from .forces import ellipse_b_grad, view_weight
+from .forces import robot_force, view_weight
 
 INTIMATE = 0.45   # m [Hall, HuNav]
 PERSONAL = 1.2    # m [Hall, HuNav]
@@ -108,17 +108,10 @@ def robot_force_on_walkers(pos, vel, n, rx0, ry0, rvx, rvy, radius, V0, sigma, s
     for i in range(n):
         out[i, 0] = 0.0
         out[i, 1] = 0.0
-        rx = pos[i, 0] - rx0
-        ry = pos[i, 1] - ry0
-        b, gbx, gby = ellipse_b_grad(rx, ry, sx, sy)
-        be = b - radius
-        if be < 0.0:
-            be = 0.0
-        if be > b_cut:
+        fx, fy = robot_force(pos[i, 0] - rx0, pos[i, 1] - ry0, sx, sy, radius, V0, sigma,
+                             b_cut)
+        if fx == 0.0 and fy == 0.0:
             continue
-        m = V0 / sigma * math.exp(-be / sigma)
-        fx = m * gbx
-        fy = m * gby
         sp = math.sqrt(vel[i, 0] ** 2 + vel[i, 1] ** 2)
         ex = vel[i, 0] / sp if sp > 1e-9 else 0.0
         ey = vel[i, 1] / sp if sp > 1e-9 else 0.0
