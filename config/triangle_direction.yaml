@@ -8,8 +8,8 @@
 # Each entry is one Poisson flow (0.1 walkers/s) per destination among the other
 # two; walkers appear within 1 m of their corner and leave 2 m before the
 # destination's. Trails: footprints Q_a = -q V_a{b} (prod) of range sigma = 1 m,
-# durability T = 400 s, q = 0.012 1/s (the sweep collapses from q ~ 0.016;
-# docs/trails.md). Direct way system 3a = 90 m, minimal (Steiner star)
+# durability T = 400 s, q = 0.012 1/s (the direction coupling's value, docs/trails.md;
+# the force-coupled triangle.yaml uses 0.008, below its collapse). Direct way system 3a = 90 m, minimal (Steiner star)
 # sqrt(3) a = 52 m. Run: python -m ped_sim_ros.studies.way_systems run
 # config/triangle.yaml --picture tri.png   (or: ped-sim run config/triangle.yaml
 # --headless --picture tri.png)

@@ -9,8 +9,8 @@ import pytest
 
 from ped_sim_ros.core.geometry import Area
 from ped_sim_ros.core.maps import OccupancyMap
-from ped_sim_ros.scenario.nav2_map import save_nav2_map
 from ped_sim_ros.core.space import segments_intersect
+from ped_sim_ros.scenario.nav2_map import save_nav2_map
 from ped_sim_ros.scenario import (
     ScenarioError, bundled, list_bundled, load_scenario, parse_yaml, scenario_from_dict, summary,
 )
@@ -424,3 +424,21 @@ def test_social_force_preset_and_overrides():
     assert (p.step_time, p.V0, p.c, p.R, p.tau) == (0.8, 2.5, 0.3, 0.1, 0.6)
     with pytest.raises(ScenarioError, match=r"social_force.preset: expected one of"):
         scenario_from_dict({**base, "social_force": {"preset": "fastest"}})
+
+
+def test_check_says_which_trail_model_departs_from_the_paper():
+    """``ped-sim check`` (the summary) names what a trail scenario takes from beyond
+    [HMS94]: the direction coupling of [HKM97] and our ``sideways: true``; the bundled
+    force-coupled way systems are the paper's model."""
+    text = summary(load_scenario(bundled("triangle_direction")))
+    assert "2 departure(s) from [HMS94]" in text
+    assert "sideways: true: ours, not in [HKM97]" in text
+    assert "trail model: the paper's" in summary(load_scenario(bundled("triangle")))
+    hkm = scenario_from_dict({"world": {"bounds": [0, 0, 20, 10]},
+                              "trail": {"enabled": True, "q": 0.01, "coupling": "direction",
+                                        "attractiveness": 10.0, "sideways": False},
+                              "flows": [{"source": {"rect": [1, 1, 2, 2]},
+                                         "direction": [1, 0], "initial": 1}]})
+    text = summary(hkm)
+    assert "1 departure(s) from [HMS94]" in text and "sideways" not in text.split(
+        "trail model:")[1]

@@ -282,6 +282,23 @@ class TrailParams(_Validated):
         super().__post_init__()
         self.stride = int(self.stride)
 
+    def extensions(self) -> list[str]:
+        """What this trail model takes from beyond [HMS94] (one line each; empty: the
+        paper's own active walker model, -grad V_tr added to the force)."""
+        if not self.enabled:
+            return []
+        out = []
+        if self.coupling == "direction":
+            out.append("coupling direction: the later formulation of [HKM97] (trails turn "
+                       "the desired direction), not [HMS94]'s trail force")
+            if self.sideways:
+                out.append("sideways: true: ours, not in [HKM97] (only the part of grad "
+                           "G_vis across e_a^0; sideways: false is [HKM97]'s gradient)")
+        if self.saturation > 0:
+            out.append(f"saturation G_max = {self.saturation:g}: [HKM97]; [HMS94]'s "
+                       "production is linear (saturation: 0)")
+        return out
+
     @property
     def reference(self) -> float:
         """V_ref of the OccupancyGrid mapping (m^2/s^2): ``occupancy_ref`` or q T V0;

@@ -202,6 +202,12 @@ def summary(s: Scenario) -> str:
         v = getattr(s, label)
         if v:
             lines.append(f"{label}: {show(v, 200)}")
+    if s.model != "active_walker" and s.trail.enabled:
+        ext = s.trail.extensions()
+        lines.append("trail model: " + ("the paper's (HMS94: -grad V_tr in the force)"
+                                        if not ext else f"{len(ext)} departure(s) from "
+                                        "[HMS94]:"))
+        lines += [f"  {e}" for e in ext]
     if s.model == "active_walker":
         from ped_sim_ros.core.lattice import LatticeParams, extensions
         ext = extensions(LatticeParams.from_dict(s.lattice))
