@@ -9,8 +9,8 @@
 # two; walkers appear within 1 m of their corner and leave 2 m before the
 # destination's. Trails: footprints Q_a = -q V_a{b} (prod) of range sigma = 1 m,
 # durability T = 400 s, q = 0.012 1/s (the direction coupling's value, docs/trails.md;
-# the force-coupled triangle.yaml uses 0.008, below its collapse). Direct way system 3a = 90 m, minimal (Steiner star)
-# sqrt(3) a = 52 m. Run: python -m ped_sim_ros.studies.way_systems run
+# the force-coupled triangle.yaml uses 0.008, below its collapse). Direct way system
+# 3a = 90 m, minimal (Steiner star) sqrt(3) a = 52 m. Run: python -m ped_sim_ros.studies.way_systems run
 # config/triangle.yaml --picture tri.png   (or: ped-sim run config/triangle.yaml
 # --headless --picture tri.png)
 # The 1 m footprint is wider than the repulsion's 0.3 m, so the paper's identity
