@@ -178,6 +178,32 @@ def test_every_command_refuses_outputs_it_would_destroy_or_cannot_write(tmp_path
         ["old.png", "results", "results.md", "lattice.yaml", "bench.json", "locked"])
 
 
+def test_way_system_study_refuses_outputs_it_would_destroy(tmp_path, capsys):
+    """``python -m ped_sim_ros.studies.way_systems``: the same output rule as ped-sim's
+    commands (an existing --json or --picture only with --overwrite, never the scenario,
+    a --pictures directory holding files only with --overwrite); a malformed --set is one
+    line. Exit 2 before any run, nothing changed."""
+    from ped_sim_ros.studies.way_systems.__main__ import main as way_main
+    old = tmp_path / "rows.json"
+    old.write_text("[]")
+    pics = tmp_path / "pics"
+    pics.mkdir()
+    (pics / "a.png").write_bytes(b"keep")
+    scen = tmp_path / "tri.yaml"
+    scen.write_text((Path(ROOT) / "config" / "triangle.yaml").read_text())
+    cases = [(["sweep", "--json", str(old)], "exists; give --overwrite"),
+             (["sweep", "--pictures", str(pics)], "exists and holds files"),
+             (["sweep", "--pictures", str(old)], "is a file; expected a directory"),
+             (["sweep", "--set", "sigma=wide"], "--set sigma=wide: expected key=number"),
+             (["run", str(scen), "--picture", str(scen), "--overwrite"], "that is an input")]
+    for argv, why in cases:
+        assert way_main(argv) == 2, argv
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and why in err[0], (argv, err)
+    assert old.read_text() == "[]" and (pics / "a.png").read_bytes() == b"keep"
+    assert scen.read_text() == (Path(ROOT) / "config" / "triangle.yaml").read_text()
+
+
 def test_experiment_all_refuses_an_existing_page(tmp_path):
     """``experiment all --out DIR`` writes DIR.md too: an existing page is refused
     without --overwrite, before any run (DIR itself is new and empty)."""

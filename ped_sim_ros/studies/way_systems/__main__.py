@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 
 from ped_sim_ros.bench.trail import bench_trail
@@ -11,6 +12,29 @@ from ped_sim_ros.studies.executor import Executor, ExecutorError
 from ped_sim_ros.studies.way_systems.geometry import KINDS
 from ped_sim_ros.studies.way_systems.run import run_trail_scenario
 from ped_sim_ros.studies.way_systems.sweep import q_sweep, summarise_sweep
+from ped_sim_ros.trajectories.table import ExportError
+from ped_sim_ros.trajectories.writers import check_output
+
+
+def _output_problem(flag: str, path, overwrite: bool, inputs=(), directory=False):
+    """The rule of ``ped-sim``'s outputs (cli/outputs.py) for this study's own command:
+    never over an input, an existing file (or a directory holding files) only with
+    --overwrite; None when ``path`` may be written."""
+    if path is None:
+        return None
+    if os.path.realpath(path) in {os.path.realpath(p) for p in inputs}:
+        return f"{flag} {path}: that is an input of this command; refusing to write over it"
+    if directory:
+        if os.path.isfile(path):
+            return f"{flag} {path}: is a file; expected a directory"
+        if os.path.isdir(path) and os.listdir(path) and not overwrite:
+            return f"{flag} {path}: exists and holds files (--overwrite to write into it)"
+        return None
+    try:
+        check_output(path, overwrite)
+    except ExportError as e:
+        return f"{flag} {e}"
+    return None
 
 
 def main(argv=None) -> int:
@@ -33,23 +57,38 @@ def main(argv=None) -> int:
     s.add_argument("--set", action="append", default=[],
                    help="way-system setting key=value (e.g. sigma=0.3 cutoff=1.5)")
     s.add_argument("--json", default=None, help="write all rows to this file")
+    s.add_argument("--overwrite", action="store_true",
+                   help="replace an existing --json file / write into a --pictures "
+                        "directory that holds files")
     r = sub.add_parser("run", help="one scenario file, with picture and metrics")
     r.add_argument("scenario")
     r.add_argument("--picture", default=None)
     r.add_argument("--q", type=float, default=None)
     r.add_argument("--seed", type=int, default=None)
     r.add_argument("--duration", type=float, default=None)
+    r.add_argument("--overwrite", action="store_true", help="replace an existing --picture")
     b = sub.add_parser("bench", help="trail cost per step (bench_trail)")
     b.add_argument("--sizes", default="1000,10000")
     b.add_argument("--strides", default="1,4,8")
     a = p.parse_args(argv)
     if a.cmd == "sweep":
+        err = (_output_problem("--json", a.json, a.overwrite)
+               or _output_problem("--pictures", a.pictures, a.overwrite, directory=True))
+        if err:
+            print(f"{p.prog} sweep: {err}", file=sys.stderr)
+            return 2
+        if a.pictures:
+            os.makedirs(a.pictures, exist_ok=True)
         way = {}
         for kv in a.set:
             k, _, v = kv.partition("=")
-            way[k] = v if k == "coupling" else v.lower() in ("1", "true") \
-                if k == "sideways" else \
-                float(v) if k not in ("stride", "seed") else int(v)
+            try:
+                way[k] = v if k == "coupling" else v.lower() in ("1", "true") \
+                    if k == "sideways" else \
+                    float(v) if k not in ("stride", "seed") else int(v)
+            except ValueError:
+                print(f"{p.prog} sweep: --set {kv}: expected key=number", file=sys.stderr)
+                return 2
         try:
             executor = Executor(a.scheduler, a.workers)
         except ExecutorError as e:
@@ -65,6 +104,10 @@ def main(argv=None) -> int:
         for row in summarise_sweep(rows):
             print(json.dumps(row))
     elif a.cmd == "run":
+        err = _output_problem("--picture", a.picture, a.overwrite, inputs=[a.scenario])
+        if err:
+            print(f"{p.prog} run: {err}", file=sys.stderr)
+            return 2
         kw = {} if a.q is None else {"q": a.q}
         out = run_trail_scenario(a.scenario, a.duration, a.seed, a.picture, progress=True,
                                  **kw)
