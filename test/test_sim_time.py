@@ -248,13 +248,19 @@ def test_scenario_node_with_use_sim_time_follows_sim_time_and_its_duration(
         assert r.success
         proc.wait_log("finished: duration 10 s reached", timeout=60.0)
         t_end = tsec(c.msgs["/clock"][-1][1].clock)
-        # let 4 s of sim time pass after the duration (1 s of wall time at 4x)
-        c.wait(lambda: tsec(c.msgs["/clock"][-1][1].clock) >= t_end + 4.0,
-               what="4 s of sim time after the scenario's end")
+        # the last request (due at the duration itself) goes out with the end: wait for
+        # its walker, or 8 s of sim time; then 4 s of sim time more, in which none may come
+        c.wait(lambda: len(collect()) >= 21
+               or tsec(c.msgs["/clock"][-1][1].clock) >= t_end + 8.0,
+               what="the last arrival or 8 s of sim time after the scenario's end")
+        t_last = tsec(c.msgs["/clock"][-1][1].clock)
+        c.wait(lambda: tsec(c.msgs["/clock"][-1][1].clock) >= t_last + 4.0,
+               what="4 s of sim time after the last arrival")
         collect()
     finally:
         proc.stop()
     assert proc.p.returncode == 0
+    assert "flows stopped after 21 walkers requested" in proc.log()
     times = np.array(sorted(first.values()))
     # regular 2/s from the moment the crowd was placed: arrivals due at t0 + 0, 0.5,
     # ..., 10 s (21, the last at the duration itself), none after
@@ -267,5 +273,4 @@ def test_scenario_node_with_use_sim_time_follows_sim_time_and_its_duration(
     late -= late.min()
     assert late.max() <= 1.0, np.round(late, 3)
     assert np.median(np.diff(times)) == pytest.approx(0.5, abs=0.051)   # one frame
-    assert "flows stopped after 21 walkers requested" in proc.log()
     assert "refused" not in proc.log().split("running: 0 walkers placed, 0 refused")[1]
