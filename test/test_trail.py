@@ -224,20 +224,26 @@ def test_force_points_onto_a_trail_and_pulls_a_walker_onto_it():
     assert abs(walker_y(tf_static) - 5.0) < 0.2
 
 
-def test_parallel_production_equals_serial_bit_for_bit():
+@pytest.mark.parametrize("bounds", [(0, 0, 60, 60), (0, 0, 160, 20)],
+                         ids=["bands of rows", "bands of columns"])
+def test_parallel_production_equals_serial_bit_for_bit(bounds):
     """Band colouring: the same additions per cell in the same order on any thread
-    count (module docstring), so the parallel and serial fields are identical."""
+    count (module docstring), so the parallel and serial fields (potential and
+    gradient grids) and the forces read from them are identical. A grid wider than
+    tall is cut into bands of columns, into which the rows' SIMD padding reaches."""
     n = 3 * trail_mod.PARALLEL_MIN_WALKERS
     rng = np.random.default_rng(5)
-    pos = rng.uniform(0, 60, (n, 2))
+    pos = rng.uniform(bounds[:2], bounds[2:], (n, 2))
     vel = rng.normal(0, 1.0, (n, 2))
+    pts = rng.uniform(bounds[:2], bounds[2:], (5000, 2))
     out = []
     for parallel in (False, True):
-        tf = TrailField(TrailParams(q=1.0, resolution=0.25), (0, 0, 60, 60), parallel=parallel)
+        tf = TrailField(TrailParams(q=1.0, resolution=0.25), bounds, parallel=parallel)
         tf.produce(pos, vel, dt=0.05, step_time=2.0)
-        out.append(tf.field64())
-    assert np.array_equal(out[0], out[1])
-    assert np.count_nonzero(out[0]) > 0.5 * out[0].size
+        out.append((tf.field64(), tf.graw_x.copy(), tf.graw_y.copy(), tf.gradient_at(pts)))
+    for a, b in zip(*out):
+        assert np.array_equal(a, b)
+    assert np.count_nonzero(out[0][0]) > 0.5 * out[0][0].size
 
 
 def test_periodic_stamp_wraps_across_the_seam():

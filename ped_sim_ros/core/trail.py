@@ -76,8 +76,18 @@ Discretisation
   trail of 30 walkers, whose footprints' ridges (where the exact gradient flips)
   are denser than the grid (test/test_trail_force_accuracy.py; central differences of
   the cell values, used before: 20 % and 22 %). The gradient grids cost 30 % more
-  production (bench, one thread). The direction coupling still differentiates G_vis
-  (smooth) by central differences (``_grad_at``).
+  production (bench, one thread). The lookup reads the four corners of the three
+  grids by 2-d index (no row views, whose reference counts numba updates) and carries
+  them without a branch or a libm call: 108 -> 44 ns per walker (one thread, warm
+  cache; in a step, where the grids come from memory, about 70-100 ns). The direction
+  coupling still differentiates G_vis (smooth) by central differences (``_grad_at``).
+* Cost. A stamp evaluates b, grad b and exp(-b/sigma) at every cell of its ellipse,
+  about 120 cells at the defaults (3 square roots and a division each, in SIMD lanes,
+  the rows padded to whole lanes): 0.7-0.9 us per walker and step on one core,
+  5-7 ns per cell, of which the divider is about a fifth (measured without it). This,
+  not the decay (one multiplication, above) or the lookup, is the trail's cost;
+  ``stride`` divides it (docs/performance.md has the figures and the accuracy of
+  each stride).
 * Parallel production without races: the walkers that stamp are sorted into bands of
   rows (columns when the grid is wider than tall) at least as wide as the largest stamp;
   a stamp that starts in band j stays inside bands j and j+1, so all even bands are
@@ -225,9 +235,25 @@ def _stamp_one(raw, gxr, gyr, x0, y0, res, periodic, px, py, sx, sy, bc, w, inv_
                 continue
             xs = x0 + (lo + o * W + 0.5) * res - px
             # error_model="numpy": no zero-division checks, so these loops run in SIMD
-            # lanes (the divisors are bounded away from zero anyway)
-            if poly:
-                for k in range(hi - lo + 1):
+            # lanes (the divisors are bounded away from zero anyway). The piece is
+            # padded to whole SIMD blocks of 4 cells to its right, the padding's
+            # deposit multiplied by 0.0 (the cells keep their values exactly), so that
+            # no scalar remainder runs: 1-3 cells of it, latency-bound, cost as much as
+            # the vector part of a 12-cell row (10 % of the stamp, bench scene).
+            m = hi - lo + 1
+            mp = (m + 3) // 4 * 4
+            if poly and lo + mp <= W:
+                for k in range(mp):
+                    bb, gbx, gby = _footprint_cell(xs + k * res, yy, sx, sy, s2)
+                    keep = 1.0 if k < m else 0.0
+                    # min(): exp_neg's argument bounded in the padding (exact below)
+                    dv = w * exp_neg(min(bb * inv_sigma, 4.0 * POLY_MAX)) * max(
+                        1.0 + sat * row[lo + k], 0.0) * keep
+                    row[lo + k] += dv
+                    grow[lo + k] -= dv * inv_sigma * gbx
+                    hrow[lo + k] -= dv * inv_sigma * gby
+            elif poly:
+                for k in range(m):
                     bb, gbx, gby = _footprint_cell(xs + k * res, yy, sx, sy, s2)
                     dv = w * exp_neg(bb * inv_sigma) * max(1.0 + sat * row[lo + k], 0.0)
                     row[lo + k] += dv
@@ -254,7 +280,10 @@ def _production(raw, gxr, gyr, usage, x0, y0, res, periodic, spos, svel, sid, ns
     for i in range(ns):
         v2 = max(v2, svel[i, 0] ** 2 + svel[i, 1] ** 2)
     smax = math.sqrt(v2) * step_time
-    band = int(math.ceil(2.0 * math.sqrt(bc * bc + 0.25 * smax * smax) / res)) + 2
+    # bands of columns are 3 wider: a stamp's rows are padded by up to 3 cells to the
+    # right (``_stamp_one``)
+    band = int(math.ceil(2.0 * math.sqrt(bc * bc + 0.25 * smax * smax) / res)) + (
+        5 if axis == 1 else 2)
     extent = W if axis == 1 else H
     nb = max(extent // band, 1)
     origin = x0 if axis == 1 else y0
@@ -368,18 +397,16 @@ def _grad_at(raw, x0, y0, res, periodic, px, py):
     if 1 <= c0 and c0 + 2 < W and 1 <= r0 and r0 + 2 < H:
         h = 0.5 / res
         # x-gradients at (r0, c0), (r0, c0+1), (r0+1, c0), (r0+1, c0+1)
-        a = raw[r0]
-        b = raw[r0 + 1]
-        gx00 = (a[c0 + 1] - a[c0 - 1]) * h
-        gx01 = (a[c0 + 2] - a[c0]) * h
-        gx10 = (b[c0 + 1] - b[c0 - 1]) * h
-        gx11 = (b[c0 + 2] - b[c0]) * h
-        lo = raw[r0 - 1]
-        hi = raw[r0 + 2]
-        gy00 = (b[c0] - lo[c0]) * h
-        gy01 = (b[c0 + 1] - lo[c0 + 1]) * h
-        gy10 = (hi[c0] - a[c0]) * h
-        gy11 = (hi[c0 + 1] - a[c0 + 1]) * h
+        # 2-d indexing, no row views (``_stored_gradient_at``)
+        r1 = r0 + 1
+        gx00 = (raw[r0, c0 + 1] - raw[r0, c0 - 1]) * h
+        gx01 = (raw[r0, c0 + 2] - raw[r0, c0]) * h
+        gx10 = (raw[r1, c0 + 1] - raw[r1, c0 - 1]) * h
+        gx11 = (raw[r1, c0 + 2] - raw[r1, c0]) * h
+        gy00 = (raw[r1, c0] - raw[r0 - 1, c0]) * h
+        gy01 = (raw[r1, c0 + 1] - raw[r0 - 1, c0 + 1]) * h
+        gy10 = (raw[r0 + 2, c0] - raw[r0, c0]) * h
+        gy11 = (raw[r0 + 2, c0 + 1] - raw[r0, c0 + 1]) * h
         w00 = (1.0 - tx) * (1.0 - ty)
         w01 = tx * (1.0 - ty)
         w10 = (1.0 - tx) * ty
@@ -400,13 +427,36 @@ def _grad_at(raw, x0, y0, res, periodic, px, py):
     return gx, gy, True
 
 
-@njit(cache=True)
+#: fast-math flags of the force lookup: fused multiply-adds and no signed zeros, but
+#: NaN kept (a NaN position must still be found outside the grid, not read from it)
+_LOOKUP_MATH = {"contract", "nsz", "arcp"}
+
+
+@njit(cache=True, fastmath=_LOOKUP_MATH, error_model="numpy", inline="always")
+def _carried(val, ax, ay, ox, oy):
+    """The factor exp(g_c . o) that carries a corner's gradient G_c = (ax, ay) by the
+    offset o = (ox, oy) along its log-gradient g_c = G_c / val (``_stored_gradient_at``),
+    the exponent cut at +-``EXTRAPOLATION_CLIP``; 1 where val = 0 (no footprint there,
+    so G_c = 0 too). exp(e) is computed as e^clip exp(-(clip - e)) with the polynomial
+    ``forces.exp_neg`` (relative error < 1e-8 up to 2 clip = 4): no libm call and no
+    branch, so the four corners run in SIMD lanes."""
+    nz = val != 0.0
+    e = (ax * ox + ay * oy) / (val if nz else 1.0)
+    e = min(max(e, -EXTRAPOLATION_CLIP), EXTRAPOLATION_CLIP) if nz else 0.0
+    return EXP_CLIP * exp_neg(EXTRAPOLATION_CLIP - e)
+
+
+@njit(cache=True, fastmath=_LOOKUP_MATH, error_model="numpy", inline="always")
 def _stored_gradient_at(raw, gxr, gyr, x0, y0, res, periodic, px, py):
     """grad raw at (px, py) from the stamped exact gradients at the four cell centres
     around it (module docstring, "Force"): each corner's gradient G_c is carried to the
     point as G_c exp(g_c . (p - r_c)), g_c = G_c / raw_c its log-gradient (exact for a
     locally exponential field, as every footprint is away from its ridge), and the four
-    are weighted bilinearly. (0, 0, False) outside the grid."""
+    are weighted bilinearly. (0, 0, False) outside the grid.
+
+    Away from the grid's edges (the common case) the four corners are read directly
+    from two rows of each grid; next to an edge (clamped rows, wrapped columns) the
+    general loop below does the same arithmetic through ``grid_index``."""
     H, W = raw.shape
     fx = (px - x0) / res
     fy = (py - y0) / res
@@ -417,6 +467,26 @@ def _stored_gradient_at(raw, gxr, gyr, x0, y0, res, periodic, px, py):
     u = fx - 0.5
     v = fy - 0.5
     c0, r0, tx, ty = lower_corner(u, v)
+    if 0 <= r0 and r0 + 1 < H and 0 <= c0 and c0 + 1 < W:
+        ox0 = tx * res
+        ox1 = (tx - 1.0) * res
+        oy0 = ty * res
+        oy1 = (ty - 1.0) * res
+        w00 = (1.0 - ty) * (1.0 - tx)
+        w01 = (1.0 - ty) * tx
+        w10 = ty * (1.0 - tx)
+        w11 = ty * tx
+        r1 = r0 + 1
+        c1 = c0 + 1
+        # 2-d indexing, no row views: a view is an array object whose reference count
+        # numba maintains (an atomic increment and decrement per view and walker)
+        m00 = w00 * _carried(raw[r0, c0], gxr[r0, c0], gyr[r0, c0], ox0, oy0)
+        m01 = w01 * _carried(raw[r0, c1], gxr[r0, c1], gyr[r0, c1], ox1, oy0)
+        m10 = w10 * _carried(raw[r1, c0], gxr[r1, c0], gyr[r1, c0], ox0, oy1)
+        m11 = w11 * _carried(raw[r1, c1], gxr[r1, c1], gyr[r1, c1], ox1, oy1)
+        gx = m00 * gxr[r0, c0] + m01 * gxr[r0, c1] + m10 * gxr[r1, c0] + m11 * gxr[r1, c1]
+        gy = m00 * gyr[r0, c0] + m01 * gyr[r0, c1] + m10 * gyr[r1, c0] + m11 * gyr[r1, c1]
+        return gx, gy, True
     gx = 0.0
     gy = 0.0
     for dr in range(2):
@@ -427,18 +497,11 @@ def _stored_gradient_at(raw, gxr, gyr, x0, y0, res, periodic, px, py):
             cc = grid_index(c0 + dc, W, periodic)
             wgt = wy * (tx if dc else 1.0 - tx)
             ox = (u - (c0 + dc if periodic else cc)) * res
-            val = raw[rr, cc]
             ax = gxr[rr, cc]
             ay = gyr[rr, cc]
-            m = 1.0
-            if val != 0.0:
-                e = (ax * ox + ay * oy) / val
-                # exp(e), |e| <= clip, as e^clip exp(-(clip - e)): the polynomial exp_neg
-                # (relative error < 1e-8 up to 2 clip = 4), no libm call
-                m = EXP_CLIP * exp_neg(EXTRAPOLATION_CLIP - min(max(
-                    e, -EXTRAPOLATION_CLIP), EXTRAPOLATION_CLIP))
-            gx += wgt * m * ax
-            gy += wgt * m * ay
+            m = wgt * _carried(raw[rr, cc], ax, ay, ox, oy)
+            gx += m * ax
+            gy += m * ay
     return gx, gy, True
 
 
@@ -452,9 +515,11 @@ def _trail_force(raw, gxr, gyr, scale, x0, y0, res, periodic, pos, n, acc):
             acc[i, 1] -= scale * gy
 
 
-_trail_force_parallel = njit(parallel=True, cache=True)(
+_trail_force_parallel = njit(parallel=True, cache=True, fastmath=_LOOKUP_MATH,
+                             error_model="numpy")(
     _named(_trail_force, "_trail_force_parallel"))
-_trail_force_serial = njit(cache=True)(_named(_trail_force, "_trail_force_serial"))
+_trail_force_serial = njit(cache=True, fastmath=_LOOKUP_MATH, error_model="numpy")(
+    _named(_trail_force, "_trail_force_serial"))
 
 
 @njit(cache=True)
