@@ -90,3 +90,49 @@ def test_plot_draws_every_series_into_a_png(tmp_path):
         assert f.read(8) == b"\x89PNG\r\n\x1a\n"
     with pytest.raises(ValueError, match="no core or peers rows"):
         plot_scaling({"machine": {}}, str(tmp_path / "t.png"))
+
+
+def test_summary_keeps_the_parameter_sets_apart():
+    """hm95 and default rows at the same (N, density) give a summary row each; rows
+    without ``params`` (bench JSON from before the field) are hm95 rows."""
+    from ped_sim_ros.bench.core import summary
+    rows = [_row(10000, 0.5, 1, 3.0), _row(10000, 0.5, 2, 1.5),
+            dict(_row(10000, 0.5, 1, 2.0), params="default"),
+            dict(_row(10000, 0.5, 2, 0.5), params="default")]
+    out = {r["params"]: r for r in summary(rows)}
+    assert out["hm95"]["speedup"] == 2.0 and out["default"]["speedup"] == 4.0
+
+
+def test_plot_draws_the_default_set_beside_hm95():
+    from ped_sim_ros.bench.plot import series
+    out = {"core": [_row(1000, 0.5, 2, 0.3), dict(_row(1000, 0.5, 2, 0.2), params="default"),
+                    dict(_row(1000, 0.5, 1, 0.4), params="default")]}
+    assert series(out) == {"ped_sim_ros 0.5 /m², all cores": [(1000, 0.3, 0.3 / 0.05)],
+                           "ped_sim_ros default set 0.5 /m², all cores":
+                               [(1000, 0.2, 0.2 / 0.05)]}
+
+
+def test_core_case_runs_each_parameter_set():
+    from ped_sim_ros.bench.core import core_case
+    from ped_sim_ros.bench.scenes import param_set
+    for ps in ("hm95", "default"):
+        r = core_case(200, 1.0, False, budget_s=0.1, max_blocks=2, params=ps)
+        assert r["params"] == ps and r["ms_per_step"] > 0
+    assert param_set("hm95").step_time == 2.0 and param_set("default").step_time == 0.8
+    with pytest.raises(ValueError, match="params: expected one of"):
+        param_set("fast")
+
+
+def test_trail_bench_reports_every_stride_and_where_the_trail_step_goes():
+    from ped_sim_ros.bench.trail import bench_trail, hall_side
+    rows = bench_trail(sizes=(200,), strides=(1, 4), threads=(1,))
+    assert [(r["stride"], r["default_settings"], r["threads"]) for r in rows] == [
+        (1, True, 1), (4, False, 1)]
+    side = hall_side(200, 1.0, 0.25)
+    assert side == pytest.approx(14.25) and rows[0]["grid"] == "57x57"
+    for r in rows:
+        assert r["ms_per_step_trail"] > 0 and r["ms_per_step_plain"] > 0
+        # from the unrounded times: the ms shown are rounded to 1 us
+        assert r["overhead_pct"] == pytest.approx(
+            100 * (r["ms_per_step_trail"] / r["ms_per_step_plain"] - 1), abs=2.0)
+        assert sum(r["share_of_trail_step_pct"].values()) == pytest.approx(100, abs=0.2)

@@ -13,7 +13,7 @@ def main(argv: list[str]) -> None:
     kind, *rest = argv
     if kind == "core":
         n, density, parallel = int(rest[0]), float(rest[1]), bool(int(rest[2]))
-        res = core_case(n, density, parallel)
+        res = core_case(n, density, parallel, params=rest[3] if len(rest) > 3 else "hm95")
     elif kind == "jupedsim":
         res = jupedsim_case(int(rest[0]), float(rest[1]))
     elif kind == "pysocialforce":

@@ -14,8 +14,12 @@ walker and step, and where the step goes (``core.sim.StepClock``):
   integration  integrator, wall guard, periodic wrap (integrate.advance)
   bookkeeping  the rest: sort by cell, desired directions, arrivals, hooks, Python
 
-``summary`` adds the two-core speed-up at each N and the cost of 100,000 walkers in
-units of 10,000, with the targets of issue 15 beside them.
+Every case runs with two parameter sets (``scenes.PARAM_SETS``, the row's ``params``):
+``hm95``, the published values the earlier figures and the peers were measured with
+(ellipse step time 2 s), and ``default``, the package defaults a user gets (step time
+0.8 s, fluctuations on). ``summary`` adds, per set, the two-core speed-up at each N and
+the cost of 100,000 walkers in units of 10,000, with the targets of issue 15 beside
+them.
 """
 from __future__ import annotations
 
@@ -23,7 +27,7 @@ import resource
 import time
 
 from ped_sim_ros.bench.cases import run_case
-from ped_sim_ros.bench.scenes import corridor
+from ped_sim_ros.bench.scenes import PARAM_SETS, corridor
 from ped_sim_ros.core.sim import StepClock
 
 #: issue 15: ms per step on both cores, (N, density) -> target
@@ -62,9 +66,10 @@ def shares(clock: StepClock, border_fraction: float) -> dict:
 
 
 def core_case(n: int, density: float, parallel: bool, budget_s: float = 4.0,
-              max_blocks: int = 50) -> dict:
-    """One timing case, run in this process (``cases.run_case`` puts it in a fresh one)."""
-    sim = corridor(n, density, parallel)
+              max_blocks: int = 50, params: str = "hm95") -> dict:
+    """One timing case, run in this process (``cases.run_case`` puts it in a fresh one);
+    ``params``: the name of a bench parameter set (``scenes.PARAM_SETS``)."""
+    sim = corridor(n, density, parallel, params=params)
     sim.step(3)  # JIT (cached on disk after the first run) and first contacts
     steps = max(int(sim.sort_every), 1)
     timed = _blocks(sim, steps, budget_s, max_blocks, split_borders=False)
@@ -75,7 +80,8 @@ def core_case(n: int, density: float, parallel: bool, budget_s: float = 4.0,
         max(min(c.seconds["forces"] for c in split), 1e-12)
     dt = best.total / best.steps
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-    return {"n": n, "density": density, "parallel": bool(parallel), "threads": sim.threads(),
+    return {"n": n, "density": density, "params": params, "parallel": bool(parallel),
+            "threads": sim.threads(),
             "ms_per_step": round(dt * 1e3, 3),
             "ms_per_sim_s": round(dt * 1e3 / sim.params.dt, 2),
             "ns_per_walker": round(dt * 1e9 / n, 1),
@@ -91,16 +97,32 @@ def on_all_cores(row: dict) -> bool:
     return bool(row.get("parallel", row.get("threads", 1) not in (1, "1")))
 
 
+def params_of(row: dict) -> str:
+    """The bench parameter set of a row (rows from before the field: hm95)."""
+    return row.get("params", "hm95")
+
+
 def summary(rows: list[dict]) -> list[dict]:
-    """Two-core speed-up per (N, density), the cost of 100,000 walkers in units of
-    10,000 per density and thread count, and the targets of issue 15 met or not."""
-    by = {(r["n"], r["density"], on_all_cores(r)): r for r in rows if "ms_per_step" in r}
+    """Per parameter set: the two-core speed-up per (N, density), the cost of 100,000
+    walkers in units of 10,000 per density and thread count, and the targets of issue
+    15 met or not."""
+    out = []
+    for ps in sorted({params_of(r) for r in rows if "ms_per_step" in r},
+                     key=lambda p: (p != "hm95", p)):
+        out += _summary_of([r for r in rows if "ms_per_step" in r and params_of(r) == ps],
+                           ps)
+    return out
+
+
+def _summary_of(rows: list[dict], ps: str) -> list[dict]:
+    by = {(r["n"], r["density"], on_all_cores(r)): r for r in rows}
     out = []
     for (n, d, par), r in sorted(by.items()):
         if not par or (n, d, False) not in by:
             continue
         one = by[(n, d, False)]["ms_per_step"]
-        row = {"n": n, "density": d, "ms_one_thread": one, "ms_all_threads": r["ms_per_step"],
+        row = {"n": n, "density": d, "params": ps, "ms_one_thread": one,
+               "ms_all_threads": r["ms_per_step"],
                "speedup": round(one / r["ms_per_step"], 2)}
         if (n, d) in TARGETS_MS:
             row["target_ms"] = TARGETS_MS[(n, d)]
@@ -115,17 +137,19 @@ def summary(rows: list[dict]) -> list[dict]:
     for (n, d, par), r in sorted(by.items()):
         if n == 100000 and (10000, d, par) in by:
             ratio = r["ms_per_step"] / by[(10000, d, par)]["ms_per_step"]
-            out.append({"scaling": "100,000 / 10,000", "density": d,
+            out.append({"scaling": "100,000 / 10,000", "density": d, "params": ps,
                         "threads": "all" if par else 1, "ratio": round(ratio, 2),
                         "target": TARGET_SCALING, "meets": ratio <= TARGET_SCALING})
     return out
 
 
-def bench_core(quick: bool = False) -> list[dict]:
+def bench_core(quick: bool = False, param_sets=PARAM_SETS) -> list[dict]:
+    """Every (set, density, N, threads) case in a fresh process, then ``summary``."""
     sizes = (1000, 10000) if quick else (1000, 10000, 100000)
     rows = []
-    for density in (0.5, 2.0):
-        for n in sizes:
-            for parallel in (False, True):
-                rows.append(run_case("core", n, density, int(parallel)))
+    for ps in param_sets:
+        for density in (0.5, 2.0):
+            for n in sizes:
+                for parallel in (False, True):
+                    rows.append(run_case("core", n, density, int(parallel), ps))
     return rows + summary(rows)

@@ -94,16 +94,17 @@ def ratios(rows: list[dict]) -> list[dict]:
 
 
 def bench_peers(quick: bool = False) -> list[dict]:
-    """The corridor at 1 walker/m^2 in each peer and in ours (one thread and all), then
-    the ratios (``ratios``)."""
+    """The corridor at 1 walker/m^2 in each peer and in ours (one thread and all; ours
+    with the hm95 set, the published values the peers implement), then the ratios
+    (``ratios``)."""
     rows = []
     sizes = (1000, 10000) if quick else (1000, 10000, 50000, 100000)
     for n in sizes:
         rows.append(run_case("jupedsim", n, 1.0))
-        rows.append(run_case("core", n, 1.0, 0))
-        rows.append(run_case("core", n, 1.0, 1))
+        rows.append(run_case("core", n, 1.0, 0, "hm95"))
+        rows.append(run_case("core", n, 1.0, 1, "hm95"))
     for n in (500, 2000):  # O(N^2): larger N take minutes per step
         rows.append(run_case("pysocialforce", n, 1.0))
-        rows.append(run_case("core", n, 1.0, 0))
-        rows.append(run_case("core", n, 1.0, 1))
+        rows.append(run_case("core", n, 1.0, 0, "hm95"))
+        rows.append(run_case("core", n, 1.0, 1, "hm95"))
     return rows + ratios(rows)

@@ -3,8 +3,10 @@
 Two log-log panels from the rows of the ``core`` and ``peers`` sections: ms per step
 against N (each simulator's own step: ours 0.05 s, JuPedSim's SocialForceModel 0.01 s,
 PySocialForce 0.4 s), and ms of computing per simulated second, with the line of real
-time (1,000 ms per simulated second). Ours: the core corridor at 0.5 and 2 /m^2 on all
-cores and on one, and the peers' corridor at 1 /m^2.
+time (1,000 ms per simulated second). Ours: the core corridor at 0.5 and 2 /m^2 with the
+hm95 set on all cores and on one, with the default set on all cores (rows without a
+``params`` field, from before the field, are hm95 rows), and the peers' corridor at
+1 /m^2.
 """
 from __future__ import annotations
 
@@ -16,13 +18,18 @@ DEFAULT_PATH = "docs/bench_scaling.png"
 
 def series(out: dict) -> dict:
     """label -> sorted [(n, ms_per_step, ms_per_sim_s)] from a ``report.collect`` result."""
-    from ped_sim_ros.bench.core import on_all_cores
+    from ped_sim_ros.bench.core import on_all_cores, params_of
     lines = defaultdict(list)
     for r in out.get("core", []):
         if "ms_per_step" in r and "n" in r:
             who = "all cores" if on_all_cores(r) else "1 core"
-            lines[f"ped_sim_ros {r['density']:g} /m², {who}"].append(
-                (r["n"], r["ms_per_step"], r["ms_per_sim_s"]))
+            if params_of(r) == "hm95":
+                label = f"ped_sim_ros {r['density']:g} /m², {who}"
+            elif who == "all cores":
+                label = f"ped_sim_ros {params_of(r)} set {r['density']:g} /m², {who}"
+            else:
+                continue
+            lines[label].append((r["n"], r["ms_per_step"], r["ms_per_sim_s"]))
     for r in out.get("peers", []):
         if "ms_per_step" not in r or "n" not in r:
             continue
@@ -52,6 +59,8 @@ def plot_scaling(out: dict, path: str = DEFAULT_PATH) -> str:
         style = dict(marker="o", lw=2.0 if ours else 1.5, ls="-" if ours else "--")
         if ours and "1 core" in label:
             style.update(ls=":", lw=1.5)
+        if ours and " set " in label:
+            style.update(ls="-.")
         axes[0].plot(ns, [p[1] for p in pts], label=label, **style)
         axes[1].plot(ns, [p[2] for p in pts], label=label, **style)
     n_min = min(p[0] for v in lines.values() for p in v)

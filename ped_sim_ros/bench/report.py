@@ -58,7 +58,7 @@ def collect(only: set[str], quick: bool) -> dict:
             sizes=(1000, 10000) if quick else (1000, 10000, 100000)))
     if "trail" in only:
         out["trail"] = _optional("trail", lambda: bench_trail(
-            sizes=(1000,) if quick else (1000, 10000)))
+            sizes=(1000,) if quick else (1000, 10000, 100000)))
     if "record" in only:
         out["record"] = _optional("record", lambda: _record(quick))
     if "node" in only:
