@@ -239,7 +239,7 @@ def _stamp_one(raw, gxr, gyr, x0, y0, res, periodic, px, py, sx, sy, bc, w, inv_
             # padded to whole SIMD blocks of 4 cells to its right, the padding's
             # deposit multiplied by 0.0 (the cells keep their values exactly), so that
             # no scalar remainder runs: 1-3 cells of it, latency-bound, cost as much as
-            # the vector part of a 12-cell row (10 % of the stamp, bench scene).
+            # the vector part of a 12-cell row (7-10 % of the stamp, 10,000 stamps).
             m = hi - lo + 1
             mp = (m + 3) // 4 * 4
             if poly and lo + mp <= W:
@@ -436,10 +436,10 @@ _LOOKUP_MATH = {"contract", "nsz", "arcp"}
 def _carried(val, ax, ay, ox, oy):
     """The factor exp(g_c . o) that carries a corner's gradient G_c = (ax, ay) by the
     offset o = (ox, oy) along its log-gradient g_c = G_c / val (``_stored_gradient_at``),
-    the exponent cut at +-``EXTRAPOLATION_CLIP``; 1 where val = 0 (no footprint there,
-    so G_c = 0 too). exp(e) is computed as e^clip exp(-(clip - e)) with the polynomial
-    ``forces.exp_neg`` (relative error < 1e-8 up to 2 clip = 4): no libm call and no
-    branch, so the four corners run in SIMD lanes."""
+    the exponent cut at +-``EXTRAPOLATION_CLIP``; 1 (to 1e-8) where val = 0 (no
+    footprint there, so G_c = 0 too and the factor is not used). exp(e) is computed as
+    e^clip exp(-(clip - e)) with the polynomial ``forces.exp_neg`` (relative error
+    < 1e-8 up to 2 clip = 4): no libm call and no branch."""
     nz = val != 0.0
     e = (ax * ox + ay * oy) / (val if nz else 1.0)
     e = min(max(e, -EXTRAPOLATION_CLIP), EXTRAPOLATION_CLIP) if nz else 0.0
