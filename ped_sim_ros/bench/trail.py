@@ -25,7 +25,7 @@ import numpy as np
 
 from ped_sim_ros.bench.scenes import corridor
 from ped_sim_ros.core.params import TrailParams
-from ped_sim_ros.core.sim import StepClock
+from ped_sim_ros.core.step_clock import StepClock
 from ped_sim_ros.core.trail import TrailField
 
 #: issue 15: what the trail may add to a step at 10,000 walkers, per cent
