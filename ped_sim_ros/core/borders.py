@@ -39,7 +39,8 @@ import math
 import numpy as np
 from numba import njit
 
-from .space import cell_index, floor_cell, point_segment_distance, segments_cross
+from .space import (cell_index, floor_cell, nearest_with_end, point_segment_distance,
+                    segments_cross)
 
 #: A segment end closer than this (m) to another segment touches it: a shared vertex or
 #: a T-junction (``border_points``). Far below any drawn gap, above map rounding.
@@ -120,21 +121,6 @@ def _build_touches(segs, start, items, x0, y0, cell, nx, ny):
                             out[fill[2 * s + e]] = o
                             fill[2 * s + e] += 1
     return counts, out
-
-
-@njit(cache=True)
-def nearest_with_end(px, py, x0, y0, x1, y1):
-    """(qx, qy, end): the nearest point of the segment as ``space.nearest_on_segment``
-    computes it, and which end it is (0 start, 1 end, -1 inside the segment)."""
-    ux = x1 - x0
-    uy = y1 - y0
-    l2 = ux * ux + uy * uy
-    t = 0.0
-    if l2 > 0.0:
-        t = ((px - x0) * ux + (py - y0) * uy) / l2
-        t = min(max(t, 0.0), 1.0)
-    end = 0 if t <= 0.0 else (1 if t >= 1.0 else -1)
-    return x0 + t * ux, y0 + t * uy, end
 
 
 @njit(cache=True)

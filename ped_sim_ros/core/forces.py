@@ -43,9 +43,9 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .borders import end_is_covered, nearest_with_end
+from .borders import end_is_covered
 from .neighbours import wrap_x
-from .space import cell_index
+from .space import cell_index, nearest_with_end
 from .threads import chunk, twins
 
 #: Below this semi-minor axis (m) the gradient is scaled by b / B_MIN, so it falls to 0

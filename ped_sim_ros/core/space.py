@@ -114,8 +114,9 @@ def cross(ax, ay, bx, by):
 
 
 @njit(cache=True)
-def nearest_on_segment(px, py, x0, y0, x1, y1):
-    """Nearest point of segment (x0,y0)-(x1,y1) to (px,py)."""
+def nearest_with_end(px, py, x0, y0, x1, y1):
+    """(qx, qy, end): the nearest point of segment (x0,y0)-(x1,y1) to (px,py), and which
+    end it is (0 start, 1 end, -1 inside the segment)."""
     ux = x1 - x0
     uy = y1 - y0
     l2 = ux * ux + uy * uy
@@ -123,7 +124,15 @@ def nearest_on_segment(px, py, x0, y0, x1, y1):
     if l2 > 0.0:
         t = ((px - x0) * ux + (py - y0) * uy) / l2
         t = min(max(t, 0.0), 1.0)
-    return x0 + t * ux, y0 + t * uy
+    end = 0 if t <= 0.0 else (1 if t >= 1.0 else -1)
+    return x0 + t * ux, y0 + t * uy, end
+
+
+@njit(cache=True)
+def nearest_on_segment(px, py, x0, y0, x1, y1):
+    """Nearest point of segment (x0,y0)-(x1,y1) to (px,py)."""
+    qx, qy, _ = nearest_with_end(px, py, x0, y0, x1, y1)
+    return qx, qy
 
 
 @njit(cache=True)

@@ -382,16 +382,26 @@ def _grad_cell(raw, r, c, res, periodic):
 
 
 @njit(cache=True)
+def _grid_coords(H, W, x0, y0, res, periodic, px, py):
+    """(fx, fy, inside): (px, py) in cell units of an H x W grid, and whether it lies on
+    the grid (rows always bounded, columns unless periodic; NaN is outside)."""
+    fx = (px - x0) / res
+    fy = (py - y0) / res
+    if fy < 0.0 or fy > H or not (fy == fy):
+        return fx, fy, False
+    if not periodic and (fx < 0.0 or fx > W):
+        return fx, fy, False
+    return fx, fy, True
+
+
+@njit(cache=True)
 def _grad_at(raw, x0, y0, res, periodic, px, py):
     """Bilinear interpolation of the cell-centre gradients at (px, py); (0, 0, False)
     outside the grid. Away from the edges the 4 x 4 block around the point is read
     once (12 values); near an edge each corner's gradient is taken by ``_grad_cell``."""
     H, W = raw.shape
-    fx = (px - x0) / res
-    fy = (py - y0) / res
-    if fy < 0.0 or fy > H or not (fy == fy):
-        return 0.0, 0.0, False
-    if not periodic and (fx < 0.0 or fx > W):
+    fx, fy, inside = _grid_coords(H, W, x0, y0, res, periodic, px, py)
+    if not inside:
         return 0.0, 0.0, False
     c0, r0, tx, ty = lower_corner(fx - 0.5, fy - 0.5)
     if 1 <= c0 and c0 + 2 < W and 1 <= r0 and r0 + 2 < H:
@@ -458,11 +468,8 @@ def _stored_gradient_at(raw, gxr, gyr, x0, y0, res, periodic, px, py):
     from two rows of each grid; next to an edge (clamped rows, wrapped columns) the
     general loop below does the same arithmetic through ``grid_index``."""
     H, W = raw.shape
-    fx = (px - x0) / res
-    fy = (py - y0) / res
-    if fy < 0.0 or fy > H or not (fy == fy):
-        return 0.0, 0.0, False
-    if not periodic and (fx < 0.0 or fx > W):
+    fx, fy, inside = _grid_coords(H, W, x0, y0, res, periodic, px, py)
+    if not inside:
         return 0.0, 0.0, False
     u = fx - 0.5
     v = fy - 0.5
@@ -588,9 +595,8 @@ def _values_at(raw, x0, y0, res, periodic, pts, out):
     """Bilinear interpolation of raw between cell centres (NaN outside the grid)."""
     H, W = raw.shape
     for i in range(pts.shape[0]):
-        fx = (pts[i, 0] - x0) / res
-        fy = (pts[i, 1] - y0) / res
-        if fy < 0.0 or fy > H or not (fy == fy) or (not periodic and (fx < 0.0 or fx > W)):
+        fx, fy, inside = _grid_coords(H, W, x0, y0, res, periodic, pts[i, 0], pts[i, 1])
+        if not inside:
             out[i] = np.nan
             continue
         out[i] = bilinear(raw, fx - 0.5, fy - 0.5, periodic)
