@@ -416,6 +416,10 @@ def test_estimate_grows_with_every_grid():
     e2 = limits.estimate_memory(scenario_from_dict(trail))
     assert e2["trail grid"] == 40 * 20 * limits.TRAIL_CELL_BYTES
     assert "ROS map topic" in e0 and "ROS map topic" not in limits.estimate_memory(base, ros=False)
+    # a walker of the ROS node costs what the node's bound counts (its messages), a
+    # headless one what the core's arrays take
+    headless = limits.estimate_memory(base, ros=False)["walkers"]
+    assert e0["walkers"] * limits.WALKER_BYTES == headless * limits.NODE_WALKER_BYTES > 0
 
 
 # --------------------------------------------------------------------------- CLI

@@ -124,9 +124,9 @@ MEMORY_BUDGET_ENV = "PED_SIM_MEMORY_BUDGET"
 #: A small headless run: RSS 154 MiB, virtual 340 MiB (interpreter, numpy, numba
 #: kernels); the ROS nodes add ~100 MiB.
 BASE_BYTES = 300 * 2**20
-#: Per live walker: measured 450 B headless (state arrays, force and neighbour buffers,
-#: 200,000 walkers); the ROS node's per-walker messages (pedestrians, cloud, markers:
-#: a few hundred bytes of CDR each, not measured) are covered by the rounding.
+#: Per live walker of a headless run: measured 450 B (state arrays, force and neighbour
+#: buffers, 200,000 walkers), rounded up. A run with the ROS node counts
+#: NODE_WALKER_BYTES (the node's section below: its messages, 2.6-3.0 KB measured).
 WALKER_BYTES = 1_000
 #: Per cell of one route field (T, gradient, blocked mask, the stacked gradients):
 #: measured 56 B per extra goal; building one adds a few bytes per cell.
@@ -320,8 +320,8 @@ def peak_walkers(scenario, duration: float | None = None) -> int:
 def estimate_memory(scenario, duration: float | None = None, picture: bool = False,
                     ros: bool = True) -> dict:
     """Estimated peak bytes of a run by component (see the module docstring), with
-    ``total``. ``ros``: include the ROS node's map topic (``ped-sim run`` without
-    ``--headless``)."""
+    ``total``. ``ros``: a run with the ROS node (``ped-sim run`` without ``--headless``):
+    its map topic, and its walkers at NODE_WALKER_BYTES each."""
     out = {"base": BASE_BYTES}
     if scenario.model == "active_walker":
         p = lattice_params(scenario.lattice, default_seed=scenario.seed)
@@ -333,7 +333,8 @@ def estimate_memory(scenario, duration: float | None = None, picture: bool = Fal
         return out
     w = scenario.world
     b = w.bounds
-    out["walkers"] = peak_walkers(scenario, duration) * WALKER_BYTES
+    out["walkers"] = peak_walkers(scenario, duration) * (NODE_WALKER_BYTES if ros
+                                                         else WALKER_BYTES)
     segs = sum(max(len(x) - 1, 0) for x in w.walls) + sum(len(o) for o in w.obstacles)
     map_segs = 0
     if w.map is not None:
