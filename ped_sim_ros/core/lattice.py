@@ -98,7 +98,7 @@ transition is subcritical (1.5-2.6 D_crit), so the bundled Fig. 5 scenario satur
 Parameters are :class:`LatticeParams`; the model is :class:`LatticeModel`; measures of
 the trail system are :func:`trail_statistics`. No ROS import here.
 
-Length: about 740 lines, over the house's 600, because the model, the derivation of its
+Length: about 820 lines, over the house's 600, because the model, the derivation of its
 constants above (kappa, D_L, D_crit) and the functions that check that derivation
 (``d_crit_theory``, ``linear_growth_factor``) are read together; the lattice geometry is
 shared by all of them.

@@ -101,7 +101,7 @@ parameters (``TrailParams.reference``: ``occupancy_ref``, else q T V0, the stead
 under one walker standing still for ever). The same V_tr gives the same value in every
 frame.
 
-Length: about 750 lines, over the house's 600, because the trail field is one model
+Length: about 930 lines, over the house's 600, because the trail field is one model
 whose kernels (stamp, production bands, gradient, turn) all follow the discretisation
 above and share its grid convention; this docstring is the one place that explains
 them, so they stay beside it.
