@@ -10,11 +10,13 @@ import numpy as np
 import pytest
 
 from ped_sim_ros.core import trail as trail_mod
+from ped_sim_ros.core import trail_stamp, trail_visibility
 from ped_sim_ros.core.forces import ellipse_b
 from ped_sim_ros.core.geometry import Area
 from ped_sim_ros.core.params import SocialForceParams, TrailParams
 from ped_sim_ros.core.sim import Simulation
-from ped_sim_ros.core.trail import TrailField, stamp_mass_lost
+from ped_sim_ros.core.trail import TrailField
+from ped_sim_ros.core.trail_stamp import stamp_mass_lost
 from ped_sim_ros.studies.way_systems import geometry as ws_geo
 from ped_sim_ros.studies.way_systems import network as ws_net
 from ped_sim_ros.studies.way_systems import recorder as ws_rec
@@ -231,7 +233,7 @@ def test_parallel_production_equals_serial_bit_for_bit(bounds):
     count (module docstring), so the parallel and serial fields (potential and
     gradient grids) and the forces read from them are identical. A grid wider than
     tall is cut into bands of columns, into which the rows' SIMD padding reaches."""
-    n = 3 * trail_mod.PARALLEL_MIN_WALKERS
+    n = 3 * trail_stamp.PARALLEL_MIN_WALKERS
     rng = np.random.default_rng(5)
     pos = rng.uniform(bounds[:2], bounds[2:], (n, 2))
     vel = rng.normal(0, 1.0, (n, 2))
@@ -604,16 +606,16 @@ def test_visibility_smoothing_keeps_mass_and_wraps_periodic_worlds():
     from the edges, and a periodic grid wraps the kernel across the seam."""
     g = np.zeros((41, 41))
     g[20, 20] = 1.0
-    k = trail_mod.visibility_kernel(0.5, 1.0)
-    out = trail_mod.smooth_visibility(g, 0.5, 1.0)
+    k = trail_visibility.visibility_kernel(0.5, 1.0)
+    out = trail_visibility.smooth_visibility(g, 0.5, 1.0)
     R = k.shape[0] // 2
     assert np.allclose(out[20 - R:21 + R, 20 - R:21 + R], k, atol=1e-14)
     assert out.sum() == pytest.approx(1.0, abs=1e-12)
-    u = trail_mod.smooth_visibility(np.ones((60, 60)), 0.5, 1.0)
+    u = trail_visibility.smooth_visibility(np.ones((60, 60)), 0.5, 1.0)
     assert np.allclose(u[R:-R, R:-R], 1.0, atol=1e-12)
     gp = np.zeros((41, 40))
     gp[20, 0] = 1.0
-    op = trail_mod.smooth_visibility(gp, 0.5, 1.0, periodic_x=True)
+    op = trail_visibility.smooth_visibility(gp, 0.5, 1.0, periodic_x=True)
     assert op[20, 39] == pytest.approx(op[20, 1], rel=1e-12) and op[20, 39] > 0
     assert op.sum() == pytest.approx(1.0, abs=1e-12)
 

@@ -2,7 +2,7 @@
 
 ``core.trail`` stamps each footprint's exact gradient beside its potential and carries
 the four cell-centre gradients around a walker to it along their own log-gradients
-(``_stored_gradient_at``). Measured here at the defaults (0.25 m grid, the paper's
+(``trail_lookup.stored_gradient_at``). Measured here at the defaults (0.25 m grid, the paper's
 footprint sigma = 0.3 m, cut at 5 sigma, step time 2 s), against the same footprints
 summed analytically (forces.ellipse_b_grad), at random points where V_tr is above 1 %
 of its deepest value. The central differences of the cell values used before were off

@@ -80,7 +80,7 @@ Discretisation
   grids by 2-d index (no row views, whose reference counts numba updates) and carries
   them without a branch or a libm call: 108 -> 44 ns per walker (one thread, warm
   cache; in a step, where the grids come from memory, about 70-100 ns). The direction
-  coupling still differentiates G_vis (smooth) by central differences (``_grad_at``).
+  coupling still differentiates G_vis (smooth) by central differences (``trail_lookup.grad_at``).
 * Cost. A stamp evaluates b, grad b and exp(-b/sigma) at every cell of its ellipse,
   about 120 cells at the defaults (3 square roots and a division each, in SIMD lanes,
   the rows padded to whole lanes): 0.7-0.9 us per walker and step on one core,
@@ -101,505 +101,25 @@ parameters (``TrailParams.reference``: ``occupancy_ref``, else q T V0, the stead
 under one walker standing still for ever). The same V_tr gives the same value in every
 frame.
 
-Length: about 930 lines, over the house's 600, because the trail field is one model
-whose kernels (stamp, production bands, gradient, turn) all follow the discretisation
-above and share its grid convention; this docstring is the one place that explains
-them, so they stay beside it.
+Where the code is: this module holds the field (``TrailField``: grids, decay,
+renormalisation, occupancy); its kernels follow the discretisation above and share its
+grid convention: ``trail_stamp`` (footprints and their gradients, production bands),
+``trail_lookup`` (the force, the direction turn, values at points) and
+``trail_visibility`` (G_vis of the direction coupling).
 """
 from __future__ import annotations
 
 import math
-import types
 
 import numpy as np
-from numba import njit, prange
 
-from .forces import exp_neg
 from .params import TrailParams
-from .space import bilinear, floor_cell, grid_index, lower_corner
+from .trail_lookup import TRAIL_FORCE, turn, values_at
+from .trail_stamp import PARALLEL_MIN_WALKERS, POLY_MAX, PRODUCTION
+from .trail_visibility import smooth_visibility
 
 #: ``raw`` is rescaled into the field when the global decay factor drops below this.
 RENORM_BELOW = 1e-100
-#: Largest b/sigma (cutoff/sigma) for the polynomial exponential ``forces.exp_neg``; beyond,
-#: math.exp is called per cell.
-POLY_MAX = 10.0
-#: Semi-minor axis (m) below which the stamped gradient is scaled down (``_footprint_cell``).
-STAMP_B_MIN = 1e-4
-#: Largest |g_c . (p - r_c)| of the carried corner gradients (``_stored_gradient_at``):
-#: over the at most sqrt(2) res = 0.35 m from a corner a footprint e^{-b/sigma} changes
-#: by e^{0.35/0.3} = e^{1.2} (|grad b| ~ 1); next to a footprint's focus |grad b| is
-#: unbounded and the exponent is cut here [P].
-EXTRAPOLATION_CLIP = 2.0
-EXP_CLIP = math.exp(EXTRAPOLATION_CLIP)
-#: From this many stamping walkers production runs on all cores (measured on 2 cores:
-#: 125 stamps 0.06 ms vs 0.10 ms on one; below, waking the threads is not worth it).
-PARALLEL_MIN_WALKERS = 100
-
-
-def stamp_mass_lost(step: float, cutoff: float, sigma: float) -> float:
-    """Fraction of the footprint's integral int V_a(b) d^2r lost by cutting at b = cutoff.
-
-    The ellipse of semi-minor axis b and focal distance s has area pi b sqrt(b^2 + s^2/4),
-    so the integral is int_0^inf e^{-b/sigma} d[pi b sqrt(b^2 + s^2/4)] (numerically).
-    For s = 0 this is (1 + c/sigma) e^{-c/sigma}: 4.0 % at c = 5 sigma.
-    """
-    b = np.linspace(0.0, max(60.0 * sigma, 2.0 * cutoff), 400001)
-    area = np.pi * b * np.sqrt(b * b + 0.25 * step * step)
-    dens = np.exp(-b / sigma) * np.gradient(area, b)
-    tot = np.trapezoid(dens, b)
-    m = b <= cutoff
-    return float(1.0 - np.trapezoid(dens[m], b[m]) / tot)
-
-
-# --------------------------------------------------------------------------- kernels
-@njit(cache=True, fastmath=True, error_model="numpy", inline="always")
-def _footprint_cell(xx, yy, sx, sy, s2):
-    """(b, d b/dx, d b/dy) of the footprint at r = (xx, yy) from the walker, step s
-    (Eq7): grad b = A/(4b) (r/d1 + t/d2) = A (r d2 + t d1) / (4 b d1 d2), t = r - s, one
-    division per cell. b is the plain formula (its cancellation matters only within
-    ~1e-7 m of the focal segment) and clamped at ``STAMP_B_MIN`` in the gradient: a
-    cell centre that close to a footprint's ridge (rare: the ridge must pass within
-    1e-4 m of it) gets a gradient scaled by b / STAMP_B_MIN, where the force is
-    interpolated across the ridge anyway. Zero at the foci. Branch-free."""
-    dx2 = xx - sx
-    dy2 = yy - sy
-    d1 = math.sqrt(xx * xx + yy * yy)
-    d2 = math.sqrt(dx2 * dx2 + dy2 * dy2)
-    a = d1 + d2
-    b = 0.5 * math.sqrt(max(a * a - s2, 0.0))
-    rk = a / (4.0 * max(b, STAMP_B_MIN) * max(d1 * d2, 1e-300))
-    return b, rk * (xx * d2 + dx2 * d1), rk * (yy * d2 + dy2 * d1)
-
-
-@njit(cache=True, fastmath=True, error_model="numpy")
-def _stamp_one(raw, gxr, gyr, x0, y0, res, periodic, px, py, sx, sy, bc, w, inv_sigma,
-               poly, sat):
-    """raw += w exp(-b/sigma) and (gxr, gyr) += its exact gradient, w grad exp(-b/sigma),
-    at the cell centres with b(r - r_a; s) <= bc (Eq7, prod).
-
-    The cells are found row by row from the ellipse b = bc itself (foci r_a and r_a + s,
-    semi-axes A = sqrt(bc^2 + s^2/4) along s and bc across), so no cell outside the
-    stamp is visited; b and grad b are then computed exactly from the two focal
-    distances (``_footprint_cell``). With ``poly`` the exponential is ``forces.exp_neg``
-    (branch-free, the row loop vectorises). ``sat`` > 0: saturation [HKM97]
-    I (1 - G/G_max), the deposit (and its gradient) is multiplied by max(1 + sat * raw,
-    0) with sat = scale / (q T V0 G_max); sat = 0 multiplies by 1.0 exactly (the
-    unsaturated field bit for bit).
-    """
-    H, W = raw.shape
-    s2 = sx * sx + sy * sy
-    A2 = bc * bc + 0.25 * s2
-    sl = math.sqrt(s2)
-    if sl > 0.0:
-        ux = sx / sl
-        uy = sy / sl
-    else:
-        ux = 1.0
-        uy = 0.0
-    cx = px + 0.5 * sx
-    cy = py + 0.5 * sy
-    iA2 = 1.0 / A2
-    iB2 = 1.0 / (bc * bc)
-    # (X ux + Y uy)^2 / A^2 + (Y ux - X uy)^2 / bc^2 <= 1 with X = x - cx, Y = y - cy
-    a2 = ux * ux * iA2 + uy * uy * iB2
-    a1c = 2.0 * ux * uy * (iA2 - iB2)
-    a0c = uy * uy * iA2 + ux * ux * iB2
-    hy = math.sqrt(A2 * uy * uy + bc * bc * ux * ux)
-    r0 = max(int(math.ceil((cy - hy - y0) / res - 0.5)), 0)
-    r1 = min(int(math.floor((cy + hy - y0) / res - 0.5)), H - 1)
-    for r in range(r0, r1 + 1):
-        yc = y0 + (r + 0.5) * res
-        Y = yc - cy
-        a1 = a1c * Y
-        a0 = a0c * Y * Y - 1.0
-        disc = a1 * a1 - 4.0 * a2 * a0
-        if disc < 0.0:
-            continue
-        sd = math.sqrt(disc)
-        xa = cx + (-a1 - sd) / (2.0 * a2)
-        xb = cx + (-a1 + sd) / (2.0 * a2)
-        c0 = int(math.ceil((xa - x0) / res - 0.5))
-        c1 = int(math.floor((xb - x0) / res - 0.5))
-        if c1 - c0 >= W:
-            c1 = c0 + W - 1
-        yy = yc - py
-        row = raw[r]
-        grow = gxr[r]
-        hrow = gyr[r]
-        # in a periodic world the interval may wrap: up to three pieces, each inside the
-        # grid, each at its own image (offset o*W columns)
-        for o in range(-1, 2) if periodic else range(0, 1):
-            lo = max(c0 - o * W, 0)
-            hi = min(c1 - o * W, W - 1)
-            if hi < lo:
-                continue
-            xs = x0 + (lo + o * W + 0.5) * res - px
-            # error_model="numpy": no zero-division checks, so these loops run in SIMD
-            # lanes (the divisors are bounded away from zero anyway). The piece is
-            # padded to whole SIMD blocks of 4 cells to its right, the padding's
-            # deposit multiplied by 0.0 (the cells keep their values exactly), so that
-            # no scalar remainder runs: 1-3 cells of it, latency-bound, cost as much as
-            # the vector part of a 12-cell row (7-10 % of the stamp, 10,000 stamps).
-            m = hi - lo + 1
-            mp = (m + 3) // 4 * 4
-            if poly and lo + mp <= W:
-                for k in range(mp):
-                    bb, gbx, gby = _footprint_cell(xs + k * res, yy, sx, sy, s2)
-                    keep = 1.0 if k < m else 0.0
-                    # min(): exp_neg's argument bounded in the padding (exact below)
-                    dv = w * exp_neg(min(bb * inv_sigma, 4.0 * POLY_MAX)) * max(
-                        1.0 + sat * row[lo + k], 0.0) * keep
-                    row[lo + k] += dv
-                    grow[lo + k] -= dv * inv_sigma * gbx
-                    hrow[lo + k] -= dv * inv_sigma * gby
-            elif poly:
-                for k in range(m):
-                    bb, gbx, gby = _footprint_cell(xs + k * res, yy, sx, sy, s2)
-                    dv = w * exp_neg(bb * inv_sigma) * max(1.0 + sat * row[lo + k], 0.0)
-                    row[lo + k] += dv
-                    grow[lo + k] -= dv * inv_sigma * gbx
-                    hrow[lo + k] -= dv * inv_sigma * gby
-            else:
-                for k in range(hi - lo + 1):
-                    bb, gbx, gby = _footprint_cell(xs + k * res, yy, sx, sy, s2)
-                    dv = w * math.exp(-bb * inv_sigma) * max(1.0 + sat * row[lo + k], 0.0)
-                    row[lo + k] += dv
-                    grow[lo + k] -= dv * inv_sigma * gbx
-                    hrow[lo + k] -= dv * inv_sigma * gby
-
-
-def _production(raw, gxr, gyr, usage, x0, y0, res, periodic, spos, svel, sid, ns,
-                step_time, bc, w, inv_sigma, poly, stride, phase, axis, cpos, nc, sat):
-    """One step of production (prod): the footprints of the ns snapshotted walkers
-    (``stride``: only those with (phase + id) % stride == 0), then the usage count of
-    the nc walkers at their new cells. Bands (module docstring) make the two prange
-    loops race-free: bands of one parity never touch the same cell."""
-    H, W = raw.shape
-    # --- bands: size >= the tallest stamp box along ``axis``
-    v2 = 0.0
-    for i in range(ns):
-        v2 = max(v2, svel[i, 0] ** 2 + svel[i, 1] ** 2)
-    smax = math.sqrt(v2) * step_time
-    # bands of columns are 3 wider: a stamp's rows are padded by up to 3 cells to the
-    # right (``_stamp_one``)
-    band = int(math.ceil(2.0 * math.sqrt(bc * bc + 0.25 * smax * smax) / res)) + (
-        5 if axis == 1 else 2)
-    extent = W if axis == 1 else H
-    nb = max(extent // band, 1)
-    origin = x0 if axis == 1 else y0
-    key = np.empty(ns, np.int64)
-    start = np.zeros(nb + 1, np.int64)
-    for i in range(ns):
-        if stride > 1 and (phase + sid[i]) % stride != 0:
-            key[i] = -1
-            continue
-        sx = svel[i, 0] * step_time
-        sy = svel[i, 1] * step_time
-        A2 = bc * bc + 0.25 * (sx * sx + sy * sy)
-        sl = math.sqrt(sx * sx + sy * sy)
-        ux = sx / sl if sl > 0.0 else 1.0
-        uy = sy / sl if sl > 0.0 else 0.0
-        if axis == 0:
-            lo = spos[i, 1] + 0.5 * sy - math.sqrt(A2 * uy * uy + bc * bc * ux * ux)
-        else:
-            lo = spos[i, 0] + 0.5 * sx - math.sqrt(A2 * ux * ux + bc * bc * uy * uy)
-        k = int(math.floor((lo - origin) / res - 0.5)) // band
-        k = min(max(k, 0), nb - 1)
-        key[i] = k
-        start[k + 1] += 1
-    for k in range(nb):
-        start[k + 1] += start[k]
-    items = np.empty(start[nb], np.int64)
-    fill = start[:nb].copy()
-    for i in range(ns):
-        k = key[i]
-        if k >= 0:
-            items[fill[k]] = i
-            fill[k] += 1
-    # --- stamps: even bands in parallel, then odd bands
-    for parity in range(2):
-        nbp = (nb - parity + 1) // 2
-        for jb in prange(nbp):
-            j = 2 * jb + parity
-            for ii in range(start[j], start[j + 1]):
-                i = items[ii]
-                _stamp_one(raw, gxr, gyr, x0, y0, res, periodic, spos[i, 0], spos[i, 1],
-                           svel[i, 0] * step_time, svel[i, 1] * step_time, bc, w,
-                           inv_sigma, poly, sat)
-    # --- usage: walker steps per cell, at the positions after the step
-    flat = usage.reshape(-1)
-    for i in range(nc):
-        c = floor_cell(cpos[i, 0], x0, res)
-        r = floor_cell(cpos[i, 1], y0, res)
-        if periodic:
-            c = c % W
-        if 0 <= r < H and 0 <= c < W:
-            flat[r * W + c] += 1
-    return start[nb]
-
-
-def _named(f, name):
-    """A copy of function f under another name: numba's on-disk cache is keyed by the
-    qualified name and line, so a parallel and a serial compilation of one Python
-    function would share (and overwrite) one cache entry."""
-    g = types.FunctionType(f.__code__.replace(co_name=name, co_qualname=name),
-                           f.__globals__, name, f.__defaults__, f.__closure__)
-    g.__qualname__ = name
-    g.__doc__ = f.__doc__
-    return g
-
-
-_production_parallel = njit(parallel=True, cache=True)(
-    _named(_production, "_production_parallel"))
-_production_serial = njit(cache=True)(_named(_production, "_production_serial"))
-
-
-@njit(cache=True)
-def _grad_cell(raw, r, c, res, periodic):
-    """Central-difference gradient of raw at cell centre (r, c); one-sided at edges."""
-    H, W = raw.shape
-    if periodic:
-        cl = (c - 1) % W
-        cr = (c + 1) % W
-        gx = (raw[r, cr] - raw[r, cl]) / (2.0 * res)
-    elif W == 1:
-        gx = 0.0
-    elif c == 0:
-        gx = (raw[r, 1] - raw[r, 0]) / res
-    elif c == W - 1:
-        gx = (raw[r, W - 1] - raw[r, W - 2]) / res
-    else:
-        gx = (raw[r, c + 1] - raw[r, c - 1]) / (2.0 * res)
-    if H == 1:
-        gy = 0.0
-    elif r == 0:
-        gy = (raw[1, c] - raw[0, c]) / res
-    elif r == H - 1:
-        gy = (raw[H - 1, c] - raw[H - 2, c]) / res
-    else:
-        gy = (raw[r + 1, c] - raw[r - 1, c]) / (2.0 * res)
-    return gx, gy
-
-
-@njit(cache=True)
-def _grid_coords(H, W, x0, y0, res, periodic, px, py):
-    """(fx, fy, inside): (px, py) in cell units of an H x W grid, and whether it lies on
-    the grid (rows always bounded, columns unless periodic; NaN is outside)."""
-    fx = (px - x0) / res
-    fy = (py - y0) / res
-    if fy < 0.0 or fy > H or not (fy == fy):
-        return fx, fy, False
-    if not periodic and (fx < 0.0 or fx > W):
-        return fx, fy, False
-    return fx, fy, True
-
-
-@njit(cache=True)
-def _grad_at(raw, x0, y0, res, periodic, px, py):
-    """Bilinear interpolation of the cell-centre gradients at (px, py); (0, 0, False)
-    outside the grid. Away from the edges the 4 x 4 block around the point is read
-    once (12 values); near an edge each corner's gradient is taken by ``_grad_cell``."""
-    H, W = raw.shape
-    fx, fy, inside = _grid_coords(H, W, x0, y0, res, periodic, px, py)
-    if not inside:
-        return 0.0, 0.0, False
-    c0, r0, tx, ty = lower_corner(fx - 0.5, fy - 0.5)
-    if 1 <= c0 and c0 + 2 < W and 1 <= r0 and r0 + 2 < H:
-        h = 0.5 / res
-        # x-gradients at (r0, c0), (r0, c0+1), (r0+1, c0), (r0+1, c0+1)
-        # 2-d indexing, no row views (``_stored_gradient_at``)
-        r1 = r0 + 1
-        gx00 = (raw[r0, c0 + 1] - raw[r0, c0 - 1]) * h
-        gx01 = (raw[r0, c0 + 2] - raw[r0, c0]) * h
-        gx10 = (raw[r1, c0 + 1] - raw[r1, c0 - 1]) * h
-        gx11 = (raw[r1, c0 + 2] - raw[r1, c0]) * h
-        gy00 = (raw[r1, c0] - raw[r0 - 1, c0]) * h
-        gy01 = (raw[r1, c0 + 1] - raw[r0 - 1, c0 + 1]) * h
-        gy10 = (raw[r0 + 2, c0] - raw[r0, c0]) * h
-        gy11 = (raw[r0 + 2, c0 + 1] - raw[r0, c0 + 1]) * h
-        w00 = (1.0 - tx) * (1.0 - ty)
-        w01 = tx * (1.0 - ty)
-        w10 = (1.0 - tx) * ty
-        w11 = tx * ty
-        return (w00 * gx00 + w01 * gx01 + w10 * gx10 + w11 * gx11,
-                w00 * gy00 + w01 * gy01 + w10 * gy10 + w11 * gy11, True)
-    gx = 0.0
-    gy = 0.0
-    for dr in range(2):
-        rr = grid_index(r0 + dr, H, False)
-        wy = ty if dr else 1.0 - ty
-        for dc in range(2):
-            cc = grid_index(c0 + dc, W, periodic)
-            wgt = wy * (tx if dc else 1.0 - tx)
-            ax, ay = _grad_cell(raw, rr, cc, res, periodic)
-            gx += wgt * ax
-            gy += wgt * ay
-    return gx, gy, True
-
-
-#: fast-math flags of the force lookup: fused multiply-adds and no signed zeros, but
-#: NaN kept (a NaN position must still be found outside the grid, not read from it)
-_LOOKUP_MATH = {"contract", "nsz", "arcp"}
-
-
-@njit(cache=True, fastmath=_LOOKUP_MATH, error_model="numpy", inline="always")
-def _carried(val, ax, ay, ox, oy):
-    """The factor exp(g_c . o) that carries a corner's gradient G_c = (ax, ay) by the
-    offset o = (ox, oy) along its log-gradient g_c = G_c / val (``_stored_gradient_at``),
-    the exponent cut at +-``EXTRAPOLATION_CLIP``; 1 (to 1e-8) where val = 0 (no
-    footprint there, so G_c = 0 too and the factor is not used). exp(e) is computed as
-    e^clip exp(-(clip - e)) with the polynomial ``forces.exp_neg`` (relative error
-    < 1e-8 up to 2 clip = 4): no libm call and no branch."""
-    nz = val != 0.0
-    e = (ax * ox + ay * oy) / (val if nz else 1.0)
-    e = min(max(e, -EXTRAPOLATION_CLIP), EXTRAPOLATION_CLIP) if nz else 0.0
-    return EXP_CLIP * exp_neg(EXTRAPOLATION_CLIP - e)
-
-
-@njit(cache=True, fastmath=_LOOKUP_MATH, error_model="numpy", inline="always")
-def _stored_gradient_at(raw, gxr, gyr, x0, y0, res, periodic, px, py):
-    """grad raw at (px, py) from the stamped exact gradients at the four cell centres
-    around it (module docstring, "Force"): each corner's gradient G_c is carried to the
-    point as G_c exp(g_c . (p - r_c)), g_c = G_c / raw_c its log-gradient (exact for a
-    locally exponential field, as every footprint is away from its ridge), and the four
-    are weighted bilinearly. (0, 0, False) outside the grid.
-
-    Away from the grid's edges (the common case) the four corners are read directly
-    from two rows of each grid; next to an edge (clamped rows, wrapped columns) the
-    general loop below does the same arithmetic through ``grid_index``."""
-    H, W = raw.shape
-    fx, fy, inside = _grid_coords(H, W, x0, y0, res, periodic, px, py)
-    if not inside:
-        return 0.0, 0.0, False
-    u = fx - 0.5
-    v = fy - 0.5
-    c0, r0, tx, ty = lower_corner(u, v)
-    if 0 <= r0 and r0 + 1 < H and 0 <= c0 and c0 + 1 < W:
-        ox0 = tx * res
-        ox1 = (tx - 1.0) * res
-        oy0 = ty * res
-        oy1 = (ty - 1.0) * res
-        w00 = (1.0 - ty) * (1.0 - tx)
-        w01 = (1.0 - ty) * tx
-        w10 = ty * (1.0 - tx)
-        w11 = ty * tx
-        r1 = r0 + 1
-        c1 = c0 + 1
-        # 2-d indexing, no row views: a view is an array object whose reference count
-        # numba maintains (an atomic increment and decrement per view and walker)
-        m00 = w00 * _carried(raw[r0, c0], gxr[r0, c0], gyr[r0, c0], ox0, oy0)
-        m01 = w01 * _carried(raw[r0, c1], gxr[r0, c1], gyr[r0, c1], ox1, oy0)
-        m10 = w10 * _carried(raw[r1, c0], gxr[r1, c0], gyr[r1, c0], ox0, oy1)
-        m11 = w11 * _carried(raw[r1, c1], gxr[r1, c1], gyr[r1, c1], ox1, oy1)
-        gx = m00 * gxr[r0, c0] + m01 * gxr[r0, c1] + m10 * gxr[r1, c0] + m11 * gxr[r1, c1]
-        gy = m00 * gyr[r0, c0] + m01 * gyr[r0, c1] + m10 * gyr[r1, c0] + m11 * gyr[r1, c1]
-        return gx, gy, True
-    gx = 0.0
-    gy = 0.0
-    for dr in range(2):
-        rr = grid_index(r0 + dr, H, False)
-        wy = ty if dr else 1.0 - ty
-        oy = (v - rr) * res
-        for dc in range(2):
-            cc = grid_index(c0 + dc, W, periodic)
-            wgt = wy * (tx if dc else 1.0 - tx)
-            ox = (u - (c0 + dc if periodic else cc)) * res
-            ax = gxr[rr, cc]
-            ay = gyr[rr, cc]
-            m = wgt * _carried(raw[rr, cc], ax, ay, ox, oy)
-            gx += m * ax
-            gy += m * ay
-    return gx, gy, True
-
-
-def _trail_force(raw, gxr, gyr, scale, x0, y0, res, periodic, pos, n, acc):
-    """acc -= grad V_tr(r_a) = scale * grad raw, for every walker a (V_tot, Eq1)."""
-    for i in prange(n):
-        gx, gy, inside = _stored_gradient_at(raw, gxr, gyr, x0, y0, res, periodic,
-                                             pos[i, 0], pos[i, 1])
-        if inside:
-            acc[i, 0] -= scale * gx
-            acc[i, 1] -= scale * gy
-
-
-_trail_force_parallel = njit(parallel=True, cache=True, fastmath=_LOOKUP_MATH,
-                             error_model="numpy")(
-    _named(_trail_force, "_trail_force_parallel"))
-_trail_force_serial = njit(cache=True, fastmath=_LOOKUP_MATH, error_model="numpy")(
-    _named(_trail_force, "_trail_force_serial"))
-
-
-@njit(cache=True)
-def _turn(raw, x0, y0, res, periodic, pos, n, kappa, sideways, edes):
-    """e_a <- [e_a + kappa grad G_vis(r_a)] / |...| for walkers with e_a != 0 ([HKM97]);
-    ``raw`` is G_vis on the grid. ``sideways``: only the part of the gradient across
-    e_a. A zero sum (exactly opposed) keeps e_a."""
-    for i in range(n):
-        ex = edes[i, 0]
-        ey = edes[i, 1]
-        if ex == 0.0 and ey == 0.0:
-            continue
-        gx, gy, inside = _grad_at(raw, x0, y0, res, periodic, pos[i, 0], pos[i, 1])
-        if not inside:
-            continue
-        if sideways:
-            nr = math.sqrt(ex * ex + ey * ey)
-            par = (gx * ex + gy * ey) / (nr * nr)
-            gx -= par * ex
-            gy -= par * ey
-        ex += kappa * gx
-        ey += kappa * gy
-        nrm = math.sqrt(ex * ex + ey * ey)
-        if nrm > 0.0:
-            edes[i, 0] = ex / nrm
-            edes[i, 1] = ey / nrm
-
-
-def visibility_kernel(resolution: float, visibility: float) -> np.ndarray:
-    """exp(-|d|/sigma_vis) at cell offsets d up to 5 sigma_vis (square (2R+1)^2 array,
-    centre = offset 0), normalised to sum 1 ([HKM97] visibility; the cut loses
-    (1 + 5) e^-5 = 4 % of the continuous weight, which the normalisation restores)."""
-    R = max(int(math.ceil(5.0 * visibility / resolution)), 1)
-    d = np.arange(-R, R + 1) * resolution
-    k = np.exp(-np.hypot(d[:, None], d[None, :]) / visibility)
-    return k / k.sum()
-
-
-def smooth_visibility(g: np.ndarray, resolution: float, visibility: float,
-                      periodic_x: bool = False) -> np.ndarray:
-    """G_vis = the grid g convolved with ``visibility_kernel`` (zero outside the grid;
-    wrapped in x when ``periodic_x``), by FFT."""
-    H, W = g.shape
-    k = visibility_kernel(resolution, visibility)
-    R = k.shape[0] // 2
-    Ny = H + 2 * R
-    if periodic_x:
-        Nx = W
-        kk = np.zeros((Ny, Nx))
-        cols = np.arange(-R, R + 1) % Nx
-        for j, c in enumerate(cols):
-            kk[: 2 * R + 1, c] += k[:, j]
-        # offsets -R..R in y sit at rows 0..2R (shifted by R), in x at their own column
-        out = np.fft.irfft2(np.fft.rfft2(np.pad(g, ((0, 2 * R), (0, 0)))) *
-                            np.fft.rfft2(kk), s=(Ny, Nx))
-        return out[R:R + H, :]
-    Nx = W + 2 * R
-    kk = np.zeros((Ny, Nx))
-    kk[: 2 * R + 1, : 2 * R + 1] = k
-    out = np.fft.irfft2(np.fft.rfft2(g, s=(Ny, Nx)) * np.fft.rfft2(kk), s=(Ny, Nx))
-    return out[R:R + H, R:R + W]
-
-
-@njit(cache=True)
-def _values_at(raw, x0, y0, res, periodic, pts, out):
-    """Bilinear interpolation of raw between cell centres (NaN outside the grid)."""
-    H, W = raw.shape
-    for i in range(pts.shape[0]):
-        fx, fy, inside = _grid_coords(H, W, x0, y0, res, periodic, pts[i, 0], pts[i, 1])
-        if not inside:
-            out[i] = np.nan
-            continue
-        out[i] = bilinear(raw, fx - 0.5, fy - 0.5, periodic)
 
 
 # --------------------------------------------------------------------------- field
@@ -698,8 +218,8 @@ class TrailField:
         axis = 1 if (W > H and not self.periodic_x) else 0
         w = -p.q * p.V0 * dt * p.stride / self.scale
         stamping = n // p.stride
-        kern = _production_parallel if (self.parallel and stamping >= PARALLEL_MIN_WALKERS) \
-            else _production_serial
+        kern = PRODUCTION[0] if (self.parallel and stamping >= PARALLEL_MIN_WALKERS) \
+            else PRODUCTION[1]
         x0, y0 = self.origin
         return kern(self.raw, self.graw_x, self.graw_y, self.usage, x0, y0, self.resolution,
                     self.periodic_x,
@@ -708,7 +228,7 @@ class TrailField:
                     cpos, nc, self._saturation_factor())
 
     def _saturation_factor(self) -> float:
-        """sat of ``_stamp_one``: scale / (q T V0 G_max), 0 without saturation."""
+        """sat of ``trail_stamp.stamp_one``: scale / (q T V0 G_max), 0 without saturation."""
         p = self.params
         ref = p.q * p.T * p.V0
         if p.saturation <= 0.0 or ref <= 0.0:
@@ -751,7 +271,7 @@ class TrailField:
         n = int(n)
         if n <= 0:
             return
-        kern = _trail_force_parallel if (self.parallel and n >= 4000) else _trail_force_serial
+        kern = TRAIL_FORCE[0] if (self.parallel and n >= 4000) else TRAIL_FORCE[1]
         x0, y0 = self.origin
         kern(self.raw, self.graw_x, self.graw_y, self.scale, x0, y0, self.resolution,
              self.periodic_x, pos, n, acc)
@@ -787,7 +307,7 @@ class TrailField:
         if self._view is None:
             self.refresh_view()
         x0, y0 = self.origin
-        _turn(self._view, x0, y0, self.resolution, self.periodic_x,
+        turn(self._view, x0, y0, self.resolution, self.periodic_x,
               np.ascontiguousarray(pos, np.float64), n, kappa, self.params.sideways, edes)
 
     def _direction_hook(self, sim, edes) -> None:
@@ -906,7 +426,7 @@ class TrailField:
         """V_tr interpolated bilinearly between cell centres (NaN outside the grid)."""
         pts = np.ascontiguousarray(np.asarray(points, np.float64).reshape(-1, 2))
         out = np.empty(len(pts))
-        _values_at(self.raw, self.origin[0], self.origin[1], self.resolution,
+        values_at(self.raw, self.origin[0], self.origin[1], self.resolution,
                    self.periodic_x, pts, out)
         return out * self.scale
 
