@@ -339,7 +339,7 @@ def test_segment_limit_on_python_data():
 
 def test_core_refuses_what_the_limits_refuse():
     """limits repeats the core's own bounds: the same numbers, checked on both sides."""
-    from ped_sim_ros.core.lattice import LatticeParams
+    from ped_sim_ros.core.lattice_params import LatticeParams
     from ped_sim_ros.core.params import TrailParams
     from ped_sim_ros.core.trail import TrailField
     with pytest.raises(ValueError, match="5e7 cells"):

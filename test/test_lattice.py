@@ -11,10 +11,12 @@ import numpy as np
 import pytest
 import yaml
 
-from ped_sim_ros.core.lattice import (
-    SQRT3_2, LatticeModel, LatticeParams, _walk, d_crit_lattice, d_crit_theory, kappa,
-    lattice_diffusion, lattice_mobility, linear_growth_factor, mark, nearest_site,
-    neighbour_table, occupancy_from_field, site_xy, trail_statistics, view_turns)
+from ped_sim_ros.core.lattice import (SQRT3_2, LatticeModel, _walk, mark, nearest_site,
+                                      neighbour_table, occupancy_from_field, site_xy)
+from ped_sim_ros.core.lattice_params import (LatticeParams, kappa, lattice_diffusion,
+                                             lattice_mobility, view_turns)
+from ped_sim_ros.core.lattice_stats import trail_statistics
+from ped_sim_ros.core.lattice_theory import d_crit_lattice, d_crit_theory, linear_growth_factor
 from ped_sim_ros.cli.main import build_parser
 from ped_sim_ros.cli.sweep_d import main as cmd_sweep
 from ped_sim_ros.studies.nondirected import (

@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ped_sim_ros.core.lattice import (LatticeModel, LatticeParams, extensions,
-                                      trail_statistics)
+from ped_sim_ros.core.lattice import LatticeModel
+from ped_sim_ros.core.lattice_params import LatticeParams, extensions
+from ped_sim_ros.core.lattice_stats import trail_statistics
 
 
 def one_step_choices(p_random, V_ahead, trials=3000):

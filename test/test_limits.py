@@ -224,7 +224,7 @@ def test_id_order():
 
 # --------------------------------------------------------------------------- warm-up
 def test_warm_up_runs_every_model():
-    from ped_sim_ros.core.lattice import LatticeParams
+    from ped_sim_ros.core.lattice_params import LatticeParams
     from ped_sim_ros.core.params import SocialForceParams, TrailParams
     from ped_sim_ros.core.warmup import warm_up
     took = warm_up(SocialForceParams(), TrailParams(coupling="direction"), LatticeParams())

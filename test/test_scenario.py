@@ -124,7 +124,7 @@ def test_trail_and_lattice_scenarios_are_accepted():
     lat = scenario_from_dict({"model": "active_walker", "seed": 3,
                               "lattice": {"size": [100, 100], "n_walkers": 100}})
     assert lat.world is None and lat.flows == [] and lat.lattice["n_walkers"] == 100
-    # the lattice section is checked as the run reads it (core.lattice.LatticeParams)
+    # the lattice section is checked as the run reads it (core.lattice_params.LatticeParams)
     with pytest.raises(ScenarioError, match="lattice: unknown parameter"):
         scenario_from_dict({"model": "active_walker", "lattice": {"anything": 1}})
 

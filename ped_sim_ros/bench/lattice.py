@@ -6,7 +6,8 @@ import time
 
 import numpy as np
 
-from ped_sim_ros.core.lattice import LatticeModel, LatticeParams
+from ped_sim_ros.core.lattice import LatticeModel
+from ped_sim_ros.core.lattice_params import LatticeParams
 
 
 def bench_lattice(repeats: int = 5) -> dict:

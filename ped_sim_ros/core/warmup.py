@@ -36,7 +36,7 @@ def warm_up(params: SocialForceParams | None = None, trail: TrailParams | None =
     grid cell, a robot and four walkers, and on a periodic corridor: the rows sorted by
     cell, two steps on one thread, two on all, with a trail field of ``trail``'s
     coupling (trails on); a lattice of
-    core.lattice.LatticeParams ``lattice`` (its size and walkers cut down) for a few
+    core.lattice_params.LatticeParams ``lattice`` (its size and walkers cut down) for a few
     steps, if given. Returns the wall seconds it took."""
     t0 = time.perf_counter()
     grid = np.zeros((12, 24), np.int8)

@@ -163,5 +163,5 @@ def check_trail(params: TrailParams, world) -> None:
 
 
 def build_lattice(params, t0: float) -> LatticeEngine:
-    """The lattice engine of core.lattice.LatticeParams ``params`` at sim time ``t0``."""
+    """The lattice engine of core.lattice_params.LatticeParams ``params`` at sim time ``t0``."""
     return LatticeEngine(params, params.step_time, t0)

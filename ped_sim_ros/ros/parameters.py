@@ -1,7 +1,7 @@
 """ROS parameters of a node, declared from tables and from the model dataclasses.
 
 The model's parameters are the dataclasses of the core (``core.params``,
-``core.lattice.LatticeParams``): each field becomes the parameter ``prefix.field`` with
+``core.lattice_params.LatticeParams``): each field becomes the parameter ``prefix.field`` with
 the field's default, a description built from its metadata (unit, symbol, source,
 choices) and, where the metadata gives one, its range, which rclpy enforces before the
 node sees a change. A node's own parameters are a table of :class:`Declared` rows.

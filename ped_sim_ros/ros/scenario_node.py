@@ -49,7 +49,7 @@ from rosgraph_msgs.msg import Clock
 from std_srvs.srv import SetBool, Trigger
 
 from ..core import fleet
-from ..core.lattice import LatticeParams
+from ..core.lattice_params import LatticeParams
 from ..core.flows import FlowScheduler
 from ..scenario import ScenarioError, load_scenario
 from . import context, pacing

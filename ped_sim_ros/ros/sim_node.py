@@ -5,7 +5,7 @@ creates all of it, each callback is a few lines calling into:
 
 * parameters (:data:`PARAMETERS`, ros/parameters.py): the model (``social_force.*`` =
   core.params.SocialForceParams, ``trail.*`` = TrailParams, ``lattice.*`` =
-  core.lattice.LatticeParams), the world (``world.*``, ``map_file``; ros/world.py),
+  core.lattice_params.LatticeParams), the world (``world.*``, ``map_file``; ros/world.py),
   robots (``robot_*``) and the node's own (rates, frame, limits). A change is checked
   whole and then applied (``_apply_changes``), or refused with its reason.
 * the model that steps (ros/engines.py): the social force Simulation (with its trail
@@ -70,7 +70,7 @@ from visualization_msgs.msg import MarkerArray
 
 from ..core.fleet import Every as fleet_every
 from ..core.maps import OccupancyMap
-from ..core.lattice import LatticeParams
+from ..core.lattice_params import LatticeParams
 from ..core.params import SocialForceParams, TrailParams
 from ..core.spawning import DEFAULT_GOAL_RADIUS, SpawnError, Spawner
 from ..core.warmup import warm_up

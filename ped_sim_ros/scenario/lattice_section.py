@@ -1,10 +1,10 @@
 """The ``lattice:`` section of a ``model: active_walker`` scenario ([HMS94] Fig. 5):
-the fields of ``core.lattice.LatticeParams``, read with the scenario's seed as the
+the fields of ``core.lattice_params.LatticeParams``, read with the scenario's seed as the
 default seed. Errors are one-line ValueErrors naming the field (``lattice.D: ...``);
 the scenario loader and the limits wrap them with the file's name."""
 from __future__ import annotations
 
-from ped_sim_ros.core.lattice import LatticeParams
+from ped_sim_ros.core.lattice_params import LatticeParams
 
 
 def lattice_params(section, default_seed: int | None = None, seed: int | None = None,

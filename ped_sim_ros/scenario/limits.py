@@ -104,7 +104,7 @@ SEED_MAX = 2**62
 # ----------------------------------------------------------------------- grids
 #: Trail grid cells: core.trail.TrailField's own limit.
 MAX_TRAIL_CELLS = 50_000_000
-#: Lattice sites, walkers: core.lattice.LatticeParams' limits.
+#: Lattice sites, walkers: core.lattice_params.LatticeParams' limits.
 MAX_LATTICE_SITES = 100_000_000
 MAX_LATTICE_WALKERS = 10_000_000
 #: Work of a lattice run, steps x (sites + LATTICE_WALKER_COST x walkers) in site-steps:

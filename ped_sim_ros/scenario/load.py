@@ -31,7 +31,7 @@ Format (every key except ``world`` and ``flows`` is optional; defaults in bracke
     social_force:             # overrides of core.params.SocialForceParams fields
       step_time: 0.4
     trail: {enabled: true, q: 5, T: 200}   # overrides of core.params.TrailParams
-    lattice: {}               # core.lattice.LatticeParams fields (active_walker)
+    lattice: {}               # core.lattice_params.LatticeParams fields (active_walker)
     flows:                    # social_force: at least one
       - name: east            # [flow<i>] unique
         source: {rect: [1, 1, 5, 9]}        # where walkers appear (an area, below)
@@ -280,7 +280,7 @@ def _params(c: Checker, section, path: str, cls):
 
 
 def _lattice(c: Checker, lattice: dict, seed: int) -> None:
-    """model active_walker: the lattice section as core.lattice.LatticeParams, and its
+    """model active_walker: the lattice section as core.lattice_params.LatticeParams, and its
     size, walkers and work within the limits (``ped-sim check`` refuses what the run
     would)."""
     try:

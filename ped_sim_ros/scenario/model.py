@@ -209,7 +209,7 @@ def summary(s: Scenario) -> str:
                                         "[HMS94]:"))
         lines += [f"  {e}" for e in ext]
     if s.model == "active_walker":
-        from ped_sim_ros.core.lattice import LatticeParams, extensions
+        from ped_sim_ros.core.lattice_params import LatticeParams, extensions
         ext = extensions(LatticeParams.from_dict(s.lattice))
         lines.append("lattice model: " + ("only the paper's rules" if not ext else
                                           f"{len(ext)} extension(s) of [HMS94]:"))

@@ -4,12 +4,12 @@
 - :func:`run_lattice_scenario` runs a scenario with ``model: active_walker`` (the
   bundled config/nondirected.yaml reproduces Fig. 5) and draws the grey-scale picture
   of the frequency of use on the hexagonal lattice (``figures.draw_lattice``).
-- :func:`sweep_D` measures the trail statistics (core.lattice.trail_statistics) over a
+- :func:`sweep_D` measures the trail statistics (core.lattice_stats.trail_statistics) over a
   range of diffusion constants D, several seeds each (one job of the executor per run),
   against a no-feedback control, and estimates D_crit from the measured curve;
   :func:`format_sweep` and :func:`plot_sweep` show it.
 
-Theory compared against: core.lattice.d_crit_theory (D_crit = n q T / gamma, with the
+Theory compared against: core.lattice_theory.d_crit_theory (D_crit = n q T / gamma, with the
 saturation correction), see docs/nondirected.md.
 """
 from __future__ import annotations
@@ -20,8 +20,10 @@ import time
 
 import numpy as np
 
-from ped_sim_ros.core.lattice import (LatticeModel, LatticeParams, d_crit_theory,
-                                      trail_statistics)
+from ped_sim_ros.core.lattice import LatticeModel
+from ped_sim_ros.core.lattice_params import LatticeParams
+from ped_sim_ros.core.lattice_stats import trail_statistics
+from ped_sim_ros.core.lattice_theory import d_crit_theory
 from ped_sim_ros.scenario import Scenario, ScenarioError, bundled, load_scenario
 from ped_sim_ros.scenario.lattice_section import lattice_params
 from ped_sim_ros.studies.executor import Executor, opened
