@@ -295,7 +295,9 @@ class ScenarioNode(Node):
             self.t0 = t
         elapsed = t - self.t0
         over = self.duration is not None and elapsed >= self.duration - 1e-9
-        due = self.schedule.due(min(elapsed, self.duration) if over else elapsed)
+        # at the end, every arrival up to the duration itself: elapsed = t - t0 may fall
+        # short of it by a rounding (19.65 - 9.65 < 10), which lost the last arrival
+        due = self.schedule.due(self.duration if over else elapsed)
         if due:
             self._spawn(due, None)
         if over:
