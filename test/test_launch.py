@@ -15,9 +15,7 @@ import importlib.util
 import os
 import shutil
 import signal
-import subprocess
 import sys
-import time
 import types
 from importlib.metadata import entry_points
 from pathlib import Path
@@ -33,6 +31,7 @@ from rclpy.parameter import parameter_value_to_python  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import PointCloud2  # noqa: E402
 
+from node_process import NodeProcess  # noqa: E402
 from test_ros_nodes import Client, tsec  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -197,39 +196,9 @@ def test_parameter_file_is_what_the_node_declares_now():
 
 
 # --------------------------------------------------------------------------- real nodes
-def env() -> dict:
-    return dict(os.environ, PYTHONUNBUFFERED="1", RCUTILS_LOGGING_BUFFERED_STREAM="0",
-                RCUTILS_COLORIZED_OUTPUT="0")
-
-
-class Started:
-    def __init__(self, cmd, log_path):
-        self.log_path = log_path
-        self._log = open(log_path, "w")
-        self.p = subprocess.Popen(cmd, stdout=self._log, stderr=subprocess.STDOUT, env=env())
-
-    def log(self) -> str:
-        return Path(self.log_path).read_text(errors="replace")
-
-    def wait_log(self, text, timeout=90.0):
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if text in self.log():
-                return
-            if self.p.poll() is not None:
-                pytest.fail(f"exited {self.p.returncode} before {text!r}:\n{self.log()}")
-            time.sleep(0.05)   # polling a file for an event, with a deadline
-        pytest.fail(f"{text!r} not logged in {timeout} s:\n{self.log()}")
-
+class Started(NodeProcess):
     def interrupt(self) -> int:
-        self.p.send_signal(signal.SIGINT)      # what ros2 launch sends at Ctrl-C
-        try:
-            rc = self.p.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            self.p.kill()
-            rc = self.p.wait()
-        self._log.close()
-        return rc
+        return self.signal(signal.SIGINT, 20.0)[0]      # what ros2 launch sends at Ctrl-C
 
 
 def parameters(c: Client, node: str) -> dict:

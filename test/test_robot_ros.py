@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import subprocess
 import sys
 import threading
@@ -31,6 +30,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile  # noqa: E402
 from sensor_msgs.msg import LaserScan, PointCloud2  # noqa: E402
 from std_msgs.msg import UInt32  # noqa: E402
 
+from node_process import node_env  # noqa: E402
 from test_ros_nodes import (Client, Sim, cloud_points, interrupt,  # noqa: E402
                             stamp_s)
 
@@ -71,8 +71,7 @@ def people_points(msg: PointCloud2) -> dict:
 @pytest.fixture(scope="module")
 def sim(tmp_path_factory):
     log_path = str(tmp_path_factory.mktemp("robot") / "sim_node.log")
-    env = dict(os.environ, PYTHONUNBUFFERED="1", RCUTILS_LOGGING_BUFFERED_STREAM="0",
-               RCUTILS_COLORIZED_OUTPUT="0")
+    env = node_env()
     # the robot as a Nav2 user writes it on a command line: a YAML flow mapping
     args = [sys.executable, "-m", "ped_sim_ros.ros.sim_node", "--ros-args",
             "-r", "__ns:=/rr", "-p", "publish_rate:=20.0", "-p", "real_time_factor:=1.0",

@@ -41,6 +41,7 @@ from sensor_msgs.msg import PointCloud2  # noqa: E402
 from std_srvs.srv import SetBool, Trigger  # noqa: E402
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 
+from node_process import node_env  # noqa: E402
 from ped_sim_ros.ros import services as sv  # noqa: E402
 
 RATE = 20.0                  # publish_rate of the node under test, Hz
@@ -237,8 +238,7 @@ class Sim:
 @pytest.fixture(scope="module")
 def sim(tmp_path_factory):
     log_path = str(tmp_path_factory.mktemp("sim") / "sim_node.log")
-    env = dict(os.environ, PYTHONUNBUFFERED="1", RCUTILS_LOGGING_BUFFERED_STREAM="0",
-               RCUTILS_COLORIZED_OUTPUT="0")
+    env = node_env()
     args = [sys.executable, "-m", "ped_sim_ros.ros.sim_node", "--ros-args",
             "-p", f"publish_rate:={RATE}", "-p", "real_time_factor:=1.0",
             "-p", "world.bounds:=[0.0, 0.0, 20.0, 10.0]",

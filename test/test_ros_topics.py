@@ -13,7 +13,6 @@ event with a timeout.
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
 import time
@@ -34,6 +33,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import PointCloud2  # noqa: E402
 from std_srvs.srv import SetBool, Trigger  # noqa: E402
+from node_process import node_env  # noqa: E402
 from test_ros_nodes import TIMEOUT, Client, cloud_points, interrupt, pmsg, stamp_s, tsec  # noqa: E402
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 
@@ -50,8 +50,7 @@ DEEP = QoSProfile(depth=1000)
 
 
 def start_node(log_path, *params, ns=NS, budget=BUDGET) -> subprocess.Popen:
-    env = dict(os.environ, PYTHONUNBUFFERED="1", RCUTILS_LOGGING_BUFFERED_STREAM="0",
-               RCUTILS_COLORIZED_OUTPUT="0", PED_SIM_MEMORY_BUDGET=str(budget))
+    env = node_env(PED_SIM_MEMORY_BUDGET=str(budget))
     args = [sys.executable, "-m", "ped_sim_ros.ros.sim_node", "--ros-args"]
     if ns:
         args += ["-r", f"__ns:={ns}"]

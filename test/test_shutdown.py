@@ -13,9 +13,7 @@ a log file; waits are events (a message, a log line) with timeouts.
 from __future__ import annotations
 
 import json
-import os
 import signal
-import subprocess
 import sys
 import time
 from dataclasses import dataclass
@@ -29,6 +27,7 @@ from rcl_interfaces.srv import SetParameters  # noqa: E402
 from sensor_msgs.msg import PointCloud2  # noqa: E402
 
 from ped_sim_ros.ros import mcap as ros_mcap  # noqa: E402
+from node_process import NodeProcess  # noqa: E402
 from test_ros_nodes import Client, pmsg  # noqa: E402
 
 #: The issue's bound: a launch system (or a user at a terminal) waits about this long
@@ -42,11 +41,6 @@ BUSY_N = 10_000
 BUSY_WORLD = ["-p", "world.bounds:=[0.0, 0.0, 200.0, 100.0]"]
 SIGNALS = {"SIGINT": signal.SIGINT, "SIGTERM": signal.SIGTERM}
 STARTUP_S = 90.0     # a process start on the shared 2-core machine: rclpy, numba caches
-
-
-def env() -> dict:
-    return dict(os.environ, PYTHONUNBUFFERED="1", RCUTILS_LOGGING_BUFFERED_STREAM="0",
-                RCUTILS_COLORIZED_OUTPUT="0")
 
 
 def busy_spawn(n: int = BUSY_N) -> str:
@@ -69,48 +63,19 @@ class Stopped:
         assert self.seconds < STOP_WITHIN_S, f"{self.what}: {self.seconds:.2f} s"
 
 
-class Proc:
-    """A process with its output in a log file."""
+class Proc(NodeProcess):
+    """A process with its output in a log file, stopped by a named signal."""
 
     def __init__(self, cmd: list[str], log_path, what: str):
-        self.what = what
-        self.log_path = str(log_path)
-        self._log = open(self.log_path, "w")
-        self.p = subprocess.Popen(cmd, stdout=self._log, stderr=subprocess.STDOUT, env=env())
-
-    def log(self) -> str:
-        with open(self.log_path, errors="replace") as f:
-            return f.read()
-
-    def wait_log(self, text: str, timeout: float = STARTUP_S) -> None:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if text in self.log():
-                return
-            if self.p.poll() is not None:
-                pytest.fail(f"{self.what}: exited ({self.p.returncode}) before logging "
-                            f"{text!r}:\n{self.log()}")
-            time.sleep(0.05)   # polling a file for an event, with a deadline
-        pytest.fail(f"{self.what}: {text!r} not logged within {timeout} s:\n{self.log()}")
+        super().__init__(cmd, log_path, what, timeout=STARTUP_S)
 
     def stop(self, sig_name: str) -> Stopped:
         t0 = time.monotonic()
-        self.p.send_signal(SIGNALS[sig_name])
-        try:
-            rc = self.p.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            self.p.kill()
-            rc = self.p.wait()
-            pytest.fail(f"{self.what}: still running 30 s after {sig_name}:\n{self.log()}")
+        rc, killed = self.signal(SIGNALS[sig_name], 30.0)
         seconds = time.monotonic() - t0
-        self._log.close()
+        if killed:
+            pytest.fail(f"{self.what}: still running 30 s after {sig_name}:\n{self.log()}")
         return Stopped(f"{self.what} ({sig_name})", rc, seconds, self.log())
-
-    def kill(self) -> None:
-        if self.p.poll() is None:
-            self.p.kill()
-            self.p.wait()
-        self._log.close()
 
 
 def module(name: str, *ros_args: str) -> list[str]:

@@ -16,7 +16,7 @@ timeout.
 from __future__ import annotations
 
 import json
-import os
+import signal
 import subprocess
 import sys
 import time
@@ -32,7 +32,8 @@ from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import PointCloud2  # noqa: E402
 from std_srvs.srv import SetBool  # noqa: E402
 
-from test_ros_nodes import (TIMEOUT, Client, cloud_points, interrupt, pmsg,  # noqa: E402
+from node_process import NodeProcess, node_env  # noqa: E402
+from test_ros_nodes import (TIMEOUT, Client, cloud_points, pmsg,  # noqa: E402
                             stamp_s, tsec)
 
 NS = "/crowd"                 # the namespace of the simulation under test (use_sim_time)
@@ -41,39 +42,15 @@ WORLD = ["-p", "world.bounds:=[0.0, 0.0, 30.0, 10.0]",
          "-p", 'world.walls:=["0,0 30,0", "0,10 30,10"]']
 
 
-def node_env() -> dict:
-    return dict(os.environ, PYTHONUNBUFFERED="1", RCUTILS_LOGGING_BUFFERED_STREAM="0",
-                RCUTILS_COLORIZED_OUTPUT="0")
-
-
-class Proc:
-    """A node's process with its log in a file."""
+class Proc(NodeProcess):
+    """A node's process, ``python -m module --ros-args args``, with its log in a file."""
 
     def __init__(self, module: str, args: list[str], log_path):
-        self.log_path = str(log_path)
-        self._log = open(self.log_path, "w")
-        self.p = subprocess.Popen([sys.executable, "-m", module, "--ros-args", *args],
-                                  stdout=self._log, stderr=subprocess.STDOUT, env=node_env())
-
-    def log(self) -> str:
-        with open(self.log_path, errors="replace") as f:
-            return f.read()
-
-    def wait_log(self, text: str, timeout=TIMEOUT) -> str:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            out = self.log()
-            if text in out:
-                return out
-            if self.p.poll() is not None:
-                pytest.fail(f"{text!r} never logged; the process exited with "
-                            f"{self.p.returncode}:\n{out}")
-            time.sleep(0.05)   # polling a file for an event, with a deadline
-        pytest.fail(f"{text!r} not logged within {timeout} s:\n{self.log()}")
+        super().__init__([sys.executable, "-m", module, "--ros-args", *args], log_path,
+                         module, timeout=TIMEOUT)
 
     def stop(self) -> None:
-        interrupt(self.p)
-        self._log.close()
+        self.signal(signal.SIGINT, 10.0)          # as Ctrl-C; killed after 10 s
 
 
 def clocks(c: Client, topic: str, start: int = 0) -> list[float]:
