@@ -61,36 +61,32 @@ each against its own V0 = 0 control;
 """
 
 
-def _variants_lanes(r) -> str:
+def _variants(r, what: str, header: str, cells) -> str:
+    """The table of the experiment's variants (the default set, both ellipse axes):
+    ``header`` the measured columns, ``cells(x)`` their values for variant x."""
     v = r.get("variants") or {}
     if not v:
         return ""
-    rows = "\n".join(f"| {n} ({x['params']['ellipse_axis']} axis) | {mean_sd(x['Y'])} | "
-                     f"{mean_sd(x['Phi'])} | {yes(all(x['verdict'].values()))} |"
-                     for n, x in v.items())
+    rows = "\n".join(f"| {n} ({x['params']['ellipse_axis']} axis) | " + " | ".join(cells(x))
+                     + f" | {yes(all(x['verdict'].values()))} |" for n, x in v.items())
     return f"""
-The same corridor with the default set and both ellipse axes (same seeds):
+The same {what} with the default set and both ellipse axes (same seeds):
 
-| set | band index Y | Rex–Löwen Φ | criteria met |
-|---|---|---|---|
+| set | {header} | criteria met |
+|{'---|' * (len(header.split(' | ')) + 2)}
 {rows}
 """
+
+
+def _variants_lanes(r) -> str:
+    return _variants(r, "corridor", "band index Y | Rex–Löwen Φ",
+                     lambda x: (mean_sd(x["Y"]), mean_sd(x["Phi"])))
 
 
 def _variants_door(r) -> str:
-    v = r.get("variants") or {}
-    if not v:
-        return ""
-    rows = "\n".join(f"| {n} ({x['params']['ellipse_axis']} axis) | {mean_sd(x['passings'], 1)} | "
-                     f"{mean_sd(x['reversals'], 1)} | {mean_sd(x['z'])} | {mean_sd(x['z_3m'])} | "
-                     f"{yes(all(x['verdict'].values()))} |" for n, x in v.items())
-    return f"""
-The same rooms with the default set and both ellipse axes (same seeds):
-
-| set | 1 m: passings | 1 m: reversals | 1 m: z | 3 m: z | criteria met |
-|---|---|---|---|---|---|
-{rows}
-"""
+    return _variants(r, "rooms", "1 m: passings | 1 m: reversals | 1 m: z | 3 m: z",
+                     lambda x: (mean_sd(x["passings"], 1), mean_sd(x["reversals"], 1),
+                                mean_sd(x["z"]), mean_sd(x["z_3m"])))
 
 
 def _lanes_density_reading(dens) -> str:
