@@ -41,6 +41,7 @@ from .destinations import (ARRIVED, DESIRED, DIRECTION, Destination, Route, area
 from .geometry import point_in_polygon
 from .integrate import ADVANCE
 from .neighbours import CellGrid, insertion_cell
+from .noise import Fluctuations
 from .params import SocialForceParams
 from .routes import RouteField
 from .state import CrowdState
@@ -94,6 +95,8 @@ class Simulation:
         self._check_periodic(self.bounds, self.periodic_x)
         self.rng = np.random.default_rng(seed)
         self.seed = seed
+        #: the kicks of Eq1's fluctuations, drawn on all cores for large crowds
+        self.fluctuations = Fluctuations(self.rng)
         self.parallel = parallel
         #: crowds smaller than this use the single-thread kernels even when parallel
         self.parallel_min = 1000
@@ -498,7 +501,8 @@ class Simulation:
             acc = self._buffer("acc", n)
             self._accelerations(edes, acc, clock)
             if p.noise > 0:
-                kick = self.rng.normal(0.0, p.noise * math.sqrt(p.dt), (n, 2))
+                kick = self.fluctuations.draw(n, p.noise * math.sqrt(p.dt),
+                                              self.threads())
             else:
                 kick = np.zeros((0, 2))
             kern, nchunk = pick(ADVANCE, n, self.threads())
