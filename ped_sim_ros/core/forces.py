@@ -222,11 +222,20 @@ def _pair_sum(brx, bry, bsx, bsy, m, ex, ey, V0, sigma, b_cut, cos_phi, c):
     ``view_weight``, written without branches. error_model="numpy" drops numba's
     zero-division checks (every divisor here is bounded away from 0), without which
     LLVM does not vectorise the loop: 9.4 -> 6.9 ms per step at 10,000 walkers,
-    2 /m^2, one thread (bench scene ``corridor``)."""
+    2 /m^2, one thread (bench scene ``corridor``).
+
+    Two square roots and two divisions fewer than the formulas as written, per pair
+    (the divider is the loop's bottleneck: 8.1 -> 7.0 ns per pair, 48 partners, one
+    thread, AMD EPYC): the three quotients of the gradient, A/(4b) * (r/d1 + t/d2),
+    are one, A (r d2 + t d1) / (4 b d1 d2); and the perception test
+    -(e.f) >= |f| cos(phi) is compared in signed squares, u|u| >= |f|^2 cos(phi)
+    |cos(phi)| (x -> x|x| is increasing, so the two agree but for rounding), which
+    needs no |f|."""
     ax = 0.0
     ay = 0.0
     inv_sigma = 1.0 / sigma
     amp = V0 * inv_sigma
+    cc = cos_phi * abs(cos_phi)
     for q in range(m):
         rx = brx[q]
         ry = bry[q]
@@ -244,16 +253,14 @@ def _pair_sum(brx, bry, bsx, bsy, m, ex, ey, V0, sigma, b_cut, cos_phi, c):
         q_in = 2.0 * cr * cr / max(pp - dot, 1e-300)
         q = 2.0 * (pp + dot) if dot >= 0.0 else q_in
         b = 0.5 * math.sqrt(max(q, 0.0))
-        k = a / (4.0 * max(b, B_MIN))
-        # zero gradient at the foci (d = 0), as ellipse_b_grad
-        i1 = (d1 > 0.0) / max(d1, 1e-300)
-        i2 = (d2 > 0.0) / max(d2, 1e-300)
+        # zero gradient at the foci (d = 0), as ellipse_b_grad; b clamped at B_MIN
         on = (d1 > 0.0) & (d2 > 0.0) & (b <= b_cut)
-        mag = amp * exp_neg(b * inv_sigma) * k * on
-        fx = mag * (rx * i1 + dx2 * i2)
-        fy = mag * (ry * i1 + dy2 * i2)
-        fn = math.sqrt(fx * fx + fy * fy)
-        w = c + (1.0 - c) * (-(ex * fx + ey * fy) >= fn * cos_phi)
+        den = 4.0 * max(b, B_MIN) * pp if on else 1.0
+        mag = amp * exp_neg(b * inv_sigma) * on * (a / max(den, 1e-300))
+        fx = mag * (rx * d2 + dx2 * d1)
+        fy = mag * (ry * d2 + dy2 * d1)
+        u = -(ex * fx + ey * fy)
+        w = c + (1.0 - c) * (u * abs(u) >= (fx * fx + fy * fy) * cc)
         ax += w * fx
         ay += w * fy
     return ax, ay
@@ -295,9 +302,6 @@ def _forces_range(lo, hi, acc, crowd, pairs, law, borders, robots):
     bry = np.empty(maxc + 1)
     bsx = np.empty(maxc + 1)
     bsy = np.empty(maxc + 1)
-    # the candidate filter: inside the circle |r - s/2|^2 <= a^2 = b_c^2 + s^2/4 that
-    # holds the ellipse {b <= b_c}, i.e. r.(r - s) <= b_c^2 (slack for rounding)
-    bc2 = b_cut * b_cut * (1.0 + 1e-9) + 1e-12
     inv_period = 1.0 / period if periodic else 0.0
     for i in range(lo, hi):
         px = pos[i, 0]
@@ -310,13 +314,17 @@ def _forces_range(lo, hi, acc, crowd, pairs, law, borders, robots):
         # pedestrians, Eq5-Eq7
         pxw = wrap_x(px, gx0, period) if periodic else px
         k = cell_index(pxw, py, gx0, gy0, gcell, gnx, gny)
-        # Two passes over the candidates of alpha's cell. First a branch-free filter
-        # that compacts the partners inside beta's circle (about half the candidates)
-        # into small buffers; then Eq5-Eq7 on those in a branch-free loop that the
-        # compiler vectorises (exp as ``exp_neg``). alpha itself is a candidate: r = 0,
-        # where the force is zero (d1 = 0 below), so it adds nothing. Periodic: the
-        # minimum image of r (a multiplication, not a division, per candidate).
-        m_ok = 0
+        # Two passes over the candidates of alpha's cell. First r and s of each are
+        # gathered into small contiguous buffers; then Eq5-Eq7 on all of them in a
+        # branch-free loop that the compiler vectorises (exp as ``exp_neg``), where a
+        # candidate outside the cutoff ellipse b <= b_c gets exactly 0. A filter that
+        # compacted the candidates inside beta's circle (about half of them) before the
+        # loop cost more than it saved: its store index depends on the previous test
+        # (measured without it: 3.81 -> 3.58 ms per step, 10,000 walkers at 2 /m^2,
+        # two threads). alpha itself is a candidate: r = 0, where the force is zero
+        # (d1 = 0 below), so it adds nothing. Periodic: the minimum image of r (a
+        # multiplication, not a division, per candidate).
+        m = 0
         for jj in range(cell_start[k], cell_start[k + 1]):
             j = idx[jj]
             rx = pxw - src[j, 0]
@@ -325,12 +333,12 @@ def _forces_range(lo, hi, acc, crowd, pairs, law, borders, robots):
                 rx -= period * np.rint(rx * inv_period)
             sx = src[j, 2]
             sy = src[j, 3]
-            brx[m_ok] = rx
-            bry[m_ok] = ry
-            bsx[m_ok] = sx
-            bsy[m_ok] = sy
-            m_ok += rx * (rx - sx) + ry * (ry - sy) <= bc2
-        fpx, fpy = _pair_sum(brx, bry, bsx, bsy, m_ok, ex, ey, V0, sigma, b_cut,
+            brx[m] = rx
+            bry[m] = ry
+            bsx[m] = sx
+            bsy[m] = sy
+            m += 1
+        fpx, fpy = _pair_sum(brx, bry, bsx, bsy, m, ex, ey, V0, sigma, b_cut,
                              cos_phi, c)
         ax += fpx
         ay += fpy
