@@ -1,4 +1,6 @@
 """The benchmark sections run and report every case (timing is not asserted)."""
+import os
+
 import pytest
 
 from ped_sim_ros.bench.publish import bench_publish
@@ -136,3 +138,15 @@ def test_trail_bench_reports_every_stride_and_where_the_trail_step_goes():
         assert r["overhead_pct"] == pytest.approx(
             100 * (r["ms_per_step_trail"] / r["ms_per_step_plain"] - 1), abs=2.0)
         assert sum(r["share_of_trail_step_pct"].values()) == pytest.approx(100, abs=0.2)
+
+
+def test_the_machine_section_names_the_processor():
+    """Figures from two machines differ by 1.4-1.6x for the same code (README): the
+    bench says which processor it ran on, read from /proc/cpuinfo."""
+    from ped_sim_ros.bench.report import cpu_model
+    info = cpu_model()
+    if not os.path.exists("/proc/cpuinfo"):
+        assert info == {}
+        return
+    assert isinstance(info["cpu_model"], str) and info["cpu_model"]
+    assert info.get("cpu_mhz", 1.0) > 0

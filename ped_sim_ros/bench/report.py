@@ -39,6 +39,30 @@ def _sensors(quick: bool) -> list[dict]:
                          calls=10 if quick else 40)
 
 
+def cpu_model() -> dict:
+    """The processor's model name and clock (MHz) from /proc/cpuinfo, so that figures
+    from different machines are not compared as if they were one ({} where it cannot
+    be read). The absolute targets of issue 15 were set on one machine; the same code
+    ran 1.4-1.6x slower per step on a later one (AMD EPYC, 2.45 GHz)."""
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as f:
+            text = f.read(65536)
+    except OSError:
+        return {}
+    info = {}
+    for line in text.splitlines():
+        key, _, value = line.partition(":")
+        key = key.strip()
+        if key == "model name" and "cpu_model" not in info:
+            info["cpu_model"] = value.strip()
+        elif key == "cpu MHz" and "cpu_mhz" not in info:
+            try:
+                info["cpu_mhz"] = round(float(value), 0)
+            except ValueError:
+                pass
+    return info
+
+
 def collect(only: set[str], quick: bool) -> dict:
     """The machine (with its load average before and after) and the rows of every
     section in ``only`` (``quick``: small sizes).
@@ -47,8 +71,8 @@ def collect(only: set[str], quick: bool) -> dict:
     # the 1-minute load average before and after: on a shared machine it says how
     # much of the cores the other processes left to the timings
     load0 = round(os.getloadavg()[0], 2)
-    out = {"machine": {"cpus": os.cpu_count(), "python": sys.version.split()[0],
-                       "load_average_1min": [load0]}}
+    out = {"machine": {"cpus": os.cpu_count(), **cpu_model(),
+                       "python": sys.version.split()[0], "load_average_1min": [load0]}}
     if "core" in only:
         out["core"] = bench_core(quick)
     if "peers" in only:
