@@ -25,7 +25,7 @@ numba's threads:
   draws) amortise.
 
 Measured on the 2-core machine (2 n normals, microseconds, numpy serial vs pieces on
-two threads): 10,000 walkers 226 -> 137, 100,000 walkers 1990 -> 1060.
+two threads): 10,000 walkers 246 -> 123, 100,000 walkers 2410 -> 1030.
 """
 from __future__ import annotations
 
@@ -60,21 +60,22 @@ def _fill(gens, out, n, std, P):
             out[i, 1] = std * g.standard_normal()
 
 
-#: ``_fill`` on all cores and on one, one compilation each (always MAX_PIECES
-#: generators, P of them used), kept in numba's on-disk cache
+#: ``_fill`` on all cores and on one, compiled per number of pieces (a tuple of P
+#: generators: each one handed over costs its 6 us) and kept in numba's on-disk cache
 _FILL = twins(_fill)
-#: twin -> the compiled entry point: calling it skips the dispatcher's type resolution
+#: (twin, pieces) -> the compiled entry point: calling it skips the dispatcher's type resolution
 #: of the Generators (measured: 42 -> 17 us a call on two threads)
 _ENTRY: dict = {}
 
 
 def _run(twin: int, gens, out, n: int, std: float, P: int) -> None:
-    fn = _ENTRY.get(twin)
+    key = (twin, len(gens))
+    fn = _ENTRY.get(key)
     if fn is None:
         disp = _FILL[twin]
         disp(gens, out, n, std, P)                 # compiles or loads (once per process)
         args = tuple(typeof(a) for a in (gens, out, n, std, P))
-        _ENTRY[twin] = disp.overloads[args].entry_point
+        _ENTRY[key] = disp.overloads[args].entry_point
         return
     fn(gens, out, n, std, P)
 
@@ -98,5 +99,5 @@ class Fluctuations:
         if len(self._out) < n:
             self._out = np.empty((max(n, 2 * len(self._out)), 2))
         out = self._out[:n]
-        _run(0 if threads > 1 else 1, self._gens, out, int(n), float(std), P)
+        _run(0 if threads > 1 else 1, self._gens[:P], out, int(n), float(std), P)
         return out
