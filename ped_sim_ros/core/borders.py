@@ -26,7 +26,13 @@
     wall's U(d); docs/physics.md, "Borders").
 
     A bucket grid lists, per cell, the segments within reach, and a second list holds,
-    per segment end, the segments touching it (within ``TOUCH`` m). The same buckets
+    per segment end, the segments touching it (within ``TOUCH`` m). Buckets are 0.5 m,
+    or coarser in worlds so large that 0.5 m would make more than ``MAX_BUCKETS`` of
+    them: every walker reads its bucket's start every step, and a start table larger
+    than the cache turns that read into a miss (measured, the 20 km bench corridor of
+    100,000 walkers, 1.1 million buckets of 0.5 m: the border part of the pair kernel
+    58.6 ns per walker against 24 ns at 10,000 walkers; with 1 m buckets 34 ns, 2 m
+    23 ns). The same buckets
     guard the integrator: a step that would cross a segment is cancelled
     (``guard_crossings``), so walkers never pass through walls, whatever the pressure.
 
@@ -48,6 +54,10 @@ TOUCH = 1e-6
 
 
 # --------------------------------------------------------------------------- buckets
+#: Bucket cells at most before the bucket side grows beyond its default (module
+#: docstring): 2 MB of int64 starts.
+MAX_BUCKETS = 262_144
+
 @njit(cache=True)
 def _build_buckets(segs, seg_obj, x0, y0, cell, nx, ny, reach):
     """CSR lists of the segments within ``reach`` of each bucket cell, sorted by object."""
@@ -169,6 +179,9 @@ class BorderField:
         if len(self.obj) != len(self.segs):
             raise ValueError("one object id per segment expected")
         xmin, ymin, xmax, ymax = (float(v) for v in bounds)
+        # the side that keeps the grid within MAX_BUCKETS (margin of the default side)
+        area = (xmax - xmin + 2 * (reach + bucket)) * (ymax - ymin + 2 * (reach + bucket))
+        bucket = max(float(bucket), math.sqrt(area / MAX_BUCKETS))
         margin = reach + bucket
         self.x0, self.y0 = xmin - margin, ymin - margin
         self.cell = float(bucket)
