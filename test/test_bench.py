@@ -150,3 +150,15 @@ def test_the_machine_section_names_the_processor():
         return
     assert isinstance(info["cpu_model"], str) and info["cpu_model"]
     assert info.get("cpu_mhz", 1.0) > 0
+
+
+def test_the_pysocialforce_peer_leaves_no_log_file_behind(tmp_path, monkeypatch):
+    """pysocialforce opens file.log in the working directory when imported; the bench
+    imports it elsewhere, so the user's directory stays as it was."""
+    pytest.importorskip("pysocialforce")
+    import subprocess
+    import sys
+    monkeypatch.chdir(tmp_path)
+    code = "from ped_sim_ros.bench.peers import _import_pysocialforce; _import_pysocialforce()"
+    subprocess.run([sys.executable, "-c", code], check=True, capture_output=True)
+    assert list(tmp_path.iterdir()) == []

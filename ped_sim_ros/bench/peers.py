@@ -2,7 +2,9 @@
 PySocialForce (the extra ``bench``), beside ours at the same N."""
 from __future__ import annotations
 
+import os
 import resource
+import tempfile
 import time
 
 import numpy as np
@@ -49,8 +51,22 @@ def jupedsim_case(n: int, density: float) -> dict:
             "ms_per_sim_s": round(dt * 1e3 / 0.01, 1), "peak_rss_mb": round(rss, 1)}
 
 
+def _import_pysocialforce():
+    """pysocialforce, imported in a temporary directory: on import it opens a log file,
+    file.log, in the working directory (pysocialforce/utils/logging.py), which would
+    otherwise be left in the user's directory (and was once committed from ours)."""
+    here = os.getcwd()
+    with tempfile.TemporaryDirectory() as tmp:
+        os.chdir(tmp)
+        try:
+            import pysocialforce  # optional: the extra [bench]
+        finally:
+            os.chdir(here)
+    return pysocialforce
+
+
 def pysocialforce_case(n: int, density: float) -> dict:
-    import pysocialforce as psf  # optional: the extra [bench]
+    psf = _import_pysocialforce()
     W = CORRIDOR_WIDTH
     L = n / (density * W)
     rng = np.random.default_rng(0)
