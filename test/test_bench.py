@@ -155,9 +155,12 @@ def test_the_machine_section_names_the_processor():
 def test_the_pysocialforce_peer_leaves_no_log_file_behind(tmp_path, monkeypatch):
     """pysocialforce opens file.log in the working directory when imported; the bench
     imports it elsewhere, so the user's directory stays as it was."""
-    pytest.importorskip("pysocialforce")
+    import importlib.util
     import subprocess
     import sys
+    # found, not imported: importing it here would open file.log in this directory
+    if importlib.util.find_spec("pysocialforce") is None:
+        pytest.skip("pysocialforce (the extra [bench]) is not installed")
     monkeypatch.chdir(tmp_path)
     code = "from ped_sim_ros.bench.peers import _import_pysocialforce; _import_pysocialforce()"
     subprocess.run([sys.executable, "-c", code], check=True, capture_output=True)
