@@ -58,3 +58,37 @@ def test_every_beta_whose_ellipse_holds_a_point_is_in_its_cell(periodic):
                 found += j in listed
     assert checked > 5000                 # the points do meet many ellipses
     assert found == checked
+
+
+def test_dense_crowds_get_smaller_cells_and_sparse_ones_larger():
+    """``choose_cell`` on the bench corridor: at 2 /m^2 it picks a side below the
+    default 0.75 b_c (measured best: 0.5-0.625 b_c), at 0.5 /m^2 one above it (measured
+    best: 1 b_c); and a simulation adopts the choice at its next sort step."""
+    from ped_sim_ros.bench.scenes import corridor
+    from ped_sim_ros.core.neighbours import choose_cell, insertion_cell, list_load
+    chosen = {}
+    for density in (0.5, 2.0):
+        sim = corridor(4000, density, params="hm95")
+        sim.step(1)
+        st, p = sim.state, sim.params
+        g = sim._neighbour_grid()
+        start, _, src, _, x0, y0, cell, nx, ny, per, period = g.pack(
+            st.raw("pos"), sim.axis_velocity, st.n, p.step_time, p.cutoff)
+        load = list_load(st.raw("pos"), src, st.n, start, x0, y0, cell, nx, ny, per,
+                         period, p.cutoff, 1)
+        chosen[density] = choose_cell(load, insertion_cell(p.cutoff), p.cutoff)
+        sim.step(sim.sort_every)                   # passes a sort step
+        assert sim._neighbour_grid().cell == pytest.approx(chosen[density], rel=0.01)
+    default = insertion_cell(2.0)
+    assert chosen[2.0] < default < chosen[0.5]
+
+
+def test_small_crowds_keep_the_default_cell():
+    """Below ``sort_min`` walkers the grid keeps ``insertion_cell`` (every scenario of
+    the repository: their seeded results stay as they were)."""
+    from ped_sim_ros.bench.scenes import corridor
+    from ped_sim_ros.core.neighbours import insertion_cell
+    sim = corridor(1500, 2.0, params="hm95")
+    sim.step(2 * sim.sort_every + 1)
+    assert sim.state.n < sim.sort_min
+    assert sim._cell_side() == insertion_cell(sim.params.cutoff)

@@ -168,8 +168,82 @@ def insertion_cell(cutoff_b: float) -> float:
     pair kernel, best of 24, ms) for cells of 0.5 / 0.75 / 1 b_c: 10,000 walkers
     2.58 / 2.43 / 2.32 at 0.5 /m^2 and 4.55 / 4.64 / 4.61 at 2 /m^2; 100,000 walkers
     26.0 (0.75) / 25.0 (1) at 0.5 /m^2 and 46.5 / 47.7 at 2 /m^2: within 5 %; with
-    40-byte copies in the lists (before) 0.75 b_c beat 1.5 b_c by 11 % at 2 /m^2."""
+    40-byte copies in the lists (before) 0.75 b_c beat 1.5 b_c by 11 % at 2 /m^2.
+
+    This is the side a world starts with; for crowds of ``Simulation.sort_min`` walkers
+    or more ``choose_cell`` adapts it to the crowd's density at every sort (since the
+    pair kernel scans every candidate, dense crowds gain from smaller cells)."""
     return max(0.5, 0.75 * cutoff_b)
+
+
+#: Cell sides the interaction grid may take, as multiples of b_c (``choose_cell``).
+CELL_FACTORS = (0.5, 0.625, 0.75, 0.875, 1.0, 1.25)
+#: Cost of one list insertion relative to one candidate of the pair kernel
+#: (``choose_cell``), fitted to the best cell side measured in the bench corridor
+#: (10,000 walkers, two threads, interleaved runs): at 0.5 /m^2 1 b_c beat 0.75 b_c
+#: (2.00 against 2.09 ms), which the model reproduces for a ratio above 0.57; at
+#: 2 /m^2 0.5 b_c beat 0.75 b_c (3.57 against 3.71 ms), for a ratio below 0.80.
+INSERTION_COST = 0.7
+#: A new cell side is taken only if it is predicted cheaper by this fraction (the
+#: model predicts about half the gains measured: 2 % where 4 % were measured).
+CELL_SWITCH_GAIN = 0.01
+
+
+def choose_cell(load, cell: float, b_cut: float) -> float:
+    """The cell side (a multiple ``CELL_FACTORS`` of b_c, at least 0.5 m) predicted to
+    make list build + pair kernel cheapest, given ``list_load``'s figures measured with
+    the current side ``cell``; ``cell`` itself unless another is cheaper by
+    ``CELL_SWITCH_GAIN``.
+
+    Model, per walker: a walker's box W x H (its ellipse {b <= b_c}) touches about
+    (W/c + 1)(H/c + 1) cells of side c (insertions), and alpha's cell lists the betas
+    whose box centre lies in a (W + c) x (H + c) region around it (candidates), so
+    cost(c) = INSERTION_COST * mean[(W/c + 1)(H/c + 1)] + rho * mean[(W + c)(H + c)],
+    with the local density rho = (candidates per walker now) / mean[(W + cell)(H +
+    cell)]: dense crowds want small cells (few false candidates), sparse ones large
+    cells (few insertions)."""
+    cand, boxes = load
+    sides = [max(0.5, f * b_cut) for f in CELL_FACTORS]
+    if cand <= 0.0:
+        return cell
+    W, H = boxes[:, 0], boxes[:, 1]
+    region = float(np.mean((W + cell) * (H + cell)))
+    rho = cand / max(region, 1e-12)
+
+    def cost(c):
+        return INSERTION_COST * float(np.mean((W / c + 1.0) * (H / c + 1.0))) + \
+            rho * float(np.mean((W + c) * (H + c)))
+
+    now = cost(cell)
+    best = min(sides, key=cost)
+    return best if cost(best) < (1.0 - CELL_SWITCH_GAIN) * now else cell
+
+
+@njit(cache=True)
+def list_load(pos, src, n, start, x0, y0, cell, nx, ny, periodic, period, b_cut,
+              every):
+    """(mean candidates per walker, boxes): the length of the list each walker's cell
+    holds (what the pair kernel scans for it), averaged over every ``every``-th walker,
+    and those walkers' ellipse boxes (W, H) = (2 hx, 2 hy) from the source table
+    ``src``. Serial and in row order: the same figures on any number of threads."""
+    m = (n + every - 1) // every
+    boxes = np.empty((m, 2))
+    tot = 0
+    j = 0
+    for i in range(0, n, every):
+        xw = wrap_x(pos[i, 0], x0, period) if periodic else pos[i, 0]
+        k = cell_index(xw, pos[i, 1], x0, y0, cell, nx, ny)
+        tot += start[k + 1] - start[k]
+        sx = src[i, 2]
+        sy = src[i, 3]
+        s2 = sx * sx + sy * sy
+        a2 = b_cut * b_cut + 0.25 * s2
+        ux2 = sx * sx / s2 if s2 > 0.0 else 1.0
+        uy2 = sy * sy / s2 if s2 > 0.0 else 0.0
+        boxes[j, 0] = 2.0 * math.sqrt(a2 * ux2 + b_cut * b_cut * uy2)
+        boxes[j, 1] = 2.0 * math.sqrt(a2 * uy2 + b_cut * b_cut * ux2)
+        j += 1
+    return tot / max(m, 1), boxes
 
 
 @njit(cache=True)

@@ -40,7 +40,7 @@ from .destinations import (ARRIVED, DESIRED, DIRECTION, Destination, Route, area
                            dest_distance)
 from .geometry import point_in_polygon
 from .integrate import ADVANCE
-from .neighbours import CellGrid, insertion_cell
+from .neighbours import CellGrid, choose_cell, insertion_cell, list_load
 from .noise import Fluctuations
 from .params import SocialForceParams
 from .routes import RouteField
@@ -142,6 +142,11 @@ class Simulation:
         self._build_borders()
         self._grid = None
         self._grid_key = None
+        #: (cutoff, cell side) chosen by ``_adapt_cells``; None: ``insertion_cell``
+        self._cell_choice = None
+        #: re-choose the interaction grid's cell side from the crowd's list load at
+        #: every sort of a crowd of ``sort_min`` walkers or more (``neighbours.choose_cell``)
+        self.adaptive_cells = True
         self._tables_key = None   # the destination tables of _dest_tables, when built
         #: the velocities u whose multiple u * step_time was each walker's ellipse axis in
         #: the last force evaluation (Eq7, ``SocialForceParams.ellipse_axis``)
@@ -422,9 +427,34 @@ class Simulation:
         for hook in self.direction_hooks:
             hook(self, out)
 
-    def _neighbour_grid(self) -> CellGrid:
+    def _cell_side(self) -> float:
+        """The interaction grid's cell side: ``insertion_cell`` of the cutoff, or the
+        side ``_adapt_cells`` chose for this cutoff."""
         p = self.params
-        cell = insertion_cell(p.cutoff)
+        if self._cell_choice is not None and self._cell_choice[0] == p.cutoff:
+            return self._cell_choice[1]
+        return insertion_cell(p.cutoff)
+
+    def _adapt_cells(self, pairs, n: int) -> None:
+        """At a sort step of a crowd of ``sort_min`` or more: the cell side predicted
+        cheapest for the next steps (``neighbours.choose_cell``, from the list lengths
+        the walkers scan now and their ellipse boxes; deterministic, so one thread and
+        two choose alike). A new side makes the next step rebuild the grid; the
+        accelerations change only by rounding (the order of the candidates)."""
+        p = self.params
+        if not self.adaptive_cells or n < self.sort_min or self.sort_every <= 0 or \
+                self.steps % self.sort_every != 0:
+            return
+        start, _, src, _, x0, y0, cell, nx, ny, periodic, period = pairs
+        load = list_load(self.state.raw("pos"), src, n, start, x0, y0, cell, nx, ny,
+                         periodic, period, p.cutoff, max(1, n // 4096))
+        now = self._cell_side()
+        new = choose_cell(load, now, p.cutoff)
+        if new != now:
+            self._cell_choice = (p.cutoff, new)
+
+    def _neighbour_grid(self) -> CellGrid:
+        cell = self._cell_side()
         key = (cell, self.bounds, self.periodic_x)
         if self._grid_key != key:
             self._check_periodic(self.bounds, self.periodic_x)
@@ -457,6 +487,7 @@ class Simulation:
         T = self.threads()
         pairs = g.pack(st.raw("pos"), self.axis_velocity, n, p.step_time, p.cutoff,
                        threads=T)
+        self._adapt_cells(pairs, n)
         clock.mark("lists")
         kernel, nchunk = pick(forces.SOCIAL_FORCES, n, T)
         crowd = (st.raw("pos"), st.raw("vel"), edes, st.raw("v0"), st.raw("tau"))
