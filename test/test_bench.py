@@ -35,6 +35,7 @@ def test_core_case_reports_its_step_and_where_it_goes():
     r = core_case(300, 1.0, False, budget_s=0.2, max_blocks=2)
     assert r["threads"] == 1 and r["blocks"] >= 2
     assert r["ms_per_sim_s"] == pytest.approx(r["ms_per_step"] / 0.05, rel=1e-2)
+    assert r["ms_per_step_median"] >= r["ms_per_step"]      # the fastest block is reported
     assert r["ns_per_walker"] == pytest.approx(r["ms_per_step"] * 1e6 / 300, rel=1e-2)
     share = r["share_pct"]
     assert set(share) == {"list_build", "pair_forces", "borders", "integration",

@@ -4,7 +4,8 @@ Each case runs in a fresh process (``cases.run_case``), so its peak memory is it
 It times blocks of ``Simulation.sort_every`` steps (each block holds one sort of the
 state, so the sort is paid as in a long run) until ``budget_s`` of wall time or
 ``max_blocks`` blocks, and reports the *fastest* block: the machine is shared, and other
-processes only ever add time. Beside ms per step: ms per simulated second, ns per
+processes only ever add time; ``ms_per_step_median`` (the median block) beside it
+says how much they added. Beside ms per step: ms per simulated second, ns per
 walker and step, and where the step goes (``core.step_clock.StepClock``):
 
   list_build   the ellipse cell lists (neighbours.CellGrid.pack)
@@ -25,6 +26,8 @@ from __future__ import annotations
 
 import resource
 import time
+
+import numpy as np
 
 from ped_sim_ros.bench.cases import run_case
 from ped_sim_ros.bench.scenes import PARAM_SETS, corridor
@@ -79,10 +82,14 @@ def core_case(n: int, density: float, parallel: bool, budget_s: float = 4.0,
     fb = min(c.seconds.get("forces_without_borders", 0.0) for c in split) / \
         max(min(c.seconds["forces"] for c in split), 1e-12)
     dt = best.total / best.steps
+    # the median block too: on a shared machine (a VM whose neighbours come and go)
+    # the spread between the two says how far the fastest block can be trusted
+    med = float(np.median([c.total / c.steps for c in timed]))
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     return {"n": n, "density": density, "params": params, "parallel": bool(parallel),
             "threads": sim.threads(),
             "ms_per_step": round(dt * 1e3, 3),
+            "ms_per_step_median": round(med * 1e3, 3),
             "ms_per_sim_s": round(dt * 1e3 / sim.params.dt, 2),
             "ns_per_walker": round(dt * 1e9 / n, 1),
             "steps_per_s": round(1.0 / dt, 1),
@@ -124,6 +131,8 @@ def _summary_of(rows: list[dict], ps: str) -> list[dict]:
         row = {"n": n, "density": d, "params": ps, "ms_one_thread": one,
                "ms_all_threads": r["ms_per_step"],
                "speedup": round(one / r["ms_per_step"], 2)}
+        if "ms_per_step_median" in r:     # bench JSON from before has no median
+            row["ms_all_threads_median"] = r["ms_per_step_median"]
         if (n, d) in TARGETS_MS:
             row["target_ms"] = TARGETS_MS[(n, d)]
             row["meets_ms"] = r["ms_per_step"] <= TARGETS_MS[(n, d)]
