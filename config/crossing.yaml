@@ -19,9 +19,9 @@ world:
     - [[18, 40], [18, 22], [0, 22]]
 social_force:
   # This scenario names its own set: the package defaults give no roundabouts here
-  # (correlation time of Omega / dwell time 0.21, 4 seeds, 600 s; docs/results.md "One
+  # (correlation time of Omega / dwell time 0.19, 4 seeds, 600 s; docs/results.md "One
   # parameter set" says why). [HM95] with the 0.4 s ellipse step of later
-  # implementations gives them (4 seeds: 1.39; without repulsion
+  # implementations gives them (4 seeds: 1.04; without repulsion
   # 0.48, with two flows 0.43), but its dense crowds walk far faster than Weidmann's.
   preset: hm95_step04
 flows:

@@ -16,8 +16,8 @@ world:
     - [[10, 5.5], [10, 10]]                          # partition above the door
 social_force: {}
   # The package defaults, as in lanes.yaml: the 1 m door is passed in bursts of one
-  # direction (runs-test z -4.2, 18 reversals, 72 passings in 120 s, 4 seeds); a 3 m
-  # door both ways at once (z +0.6). With the paper's ellipse axis (ellipse_axis:
+  # direction (runs-test z -4.5, 18 reversals, 75 passings in 120 s, 4 seeds); a 3 m
+  # door both ways at once (z -0.3). With the paper's ellipse axis (ellipse_axis:
   # desired) and with the [HM95] values fewer walkers pass (docs/results.md).
 flows:
   - name: to_right

@@ -17,7 +17,7 @@ world:
 social_force: {}
   # The package defaults (the set chosen by the search of docs/results.md, "One
   # parameter set"; sim_node's defaults too). With them this corridor forms lanes:
-  # band index Y 0.53, Rex-Loewen Phi 0.31 over 60-180 s, 4 seeds (criteria 0.5 / 0.3;
+  # band index Y 0.55, Rex-Loewen Phi 0.34 over 60-180 s, 4 seeds (criteria 0.5 / 0.3;
   # no-repulsion control 0.33 / 0.09). With the [HM95] values (preset: hm95, step time
   # 2 s) there are no lanes (0.39 / 0.15).
 flows:
