@@ -15,6 +15,7 @@ import importlib.util
 import os
 import shutil
 import signal
+import subprocess
 import sys
 import types
 from importlib.metadata import entry_points
@@ -193,6 +194,33 @@ def test_parameter_file_is_what_the_node_declares_now():
     the running code's (python -m ped_sim_ros.ros.params_file config/...)."""
     from ped_sim_ros.ros import params_file
     assert params_file.render(params_file.sim_node_rows()) == PARAMS_FILE.read_text()
+
+
+PARAMS_FILE_PROBE = r"""
+import os, sys
+import rclpy
+
+def probe(*a, **k):               # stands in for rcl: reports, initialises nothing
+    print("RANGE", os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE"), flush=True)
+    raise SystemExit(0)
+rclpy.init = probe
+from ped_sim_ros.ros import params_file
+params_file.main([])
+"""
+
+
+@pytest.mark.parametrize("env, expected", [(None, "LOCALHOST"), ("OFF", "OFF")])
+def test_parameter_file_generator_keeps_discovery_on_this_machine(env, expected):
+    """`python -m ped_sim_ros.ros.params_file` starts a simulation node to read its
+    declarations: like every entry point it takes ROS_AUTOMATIC_DISCOVERY_RANGE from the
+    environment, LOCALHOST when unset (it once started the node with DDS's default, the
+    subnet). The probe replaces rclpy.init, so nothing is discovered or sent."""
+    environ = {k: v for k, v in os.environ.items() if k != "ROS_AUTOMATIC_DISCOVERY_RANGE"}
+    if env is not None:
+        environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = env
+    proc = subprocess.run([sys.executable, "-c", PARAMS_FILE_PROBE], capture_output=True,
+                          text=True, timeout=120, env=environ)
+    assert f"RANGE {expected}" in proc.stdout, proc.stdout + proc.stderr
 
 
 # --------------------------------------------------------------------------- real nodes

@@ -100,12 +100,14 @@ def declared(node) -> list[tuple[str, object, ParameterDescriptor]]:
 
 
 def sim_node_rows():
-    """The declarations of a fresh simulation node (own rclpy context, no arguments)."""
+    """The declarations of a fresh simulation node (own rclpy context, no arguments;
+    DDS discovery on this machine unless ROS_AUTOMATIC_DISCOVERY_RANGE says otherwise,
+    as every entry point of the package)."""
     import rclpy
 
+    from .context import init
     from .sim_node import SimNode
-    ctx = rclpy.Context()
-    rclpy.init(args=[], context=ctx)
+    ctx = init(args=[], private=True, loopback=True)
     try:
         node = SimNode(context=ctx, use_global_arguments=False)
         try:
