@@ -110,7 +110,7 @@
     social_force.speed_max: 2.2
     # strength of the white-noise fluctuation term of Eq1: dv += noise*sqrt(dt)*N(0,1) per axis, from the run's seeded generator; breaks exact ties such as two walkers meeting head-on [m/s^(3/2)]; symbol sqrt(2 D_v); source [P] sized in docs/physics.md (Fluctuations), kept by [S]: no published value; a free walker's velocity then varies by noise sqrt(tau/2) = 0.05 m/s per axis, a fifth of the spread of desired speeds (0.26 m/s, [HM95]); range 0.0 .. 100.0
     social_force.noise: 0.1
-    # pairs with semi-minor axis b > cutoff do not interact; the neglected force per pair is at most V0/sigma * exp(-cutoff/sigma) [m]; symbol b_c; source [P] see docs: force error < 0.9 % of V0/sigma; range 0.1 .. 20.0
+    # pairs with semi-minor axis b > cutoff do not interact; the neglected force per pair is at most V0/sigma * exp(-cutoff/sigma) * A/cutoff, A the semi-major axis of the partner's ellipse at b = cutoff [m]; symbol b_c; source [P] e^{-b_c/sigma} = 0.13 % of V0/sigma at 2 m (forces.cutoff_force_error); range 0.1 .. 20.0
     social_force.cutoff: 2.0
     # borders farther than this exert no force [m]; symbol d_c; source [P] U0/R exp(-1.5/R) = 3e-5 m/s^2 (R = 0.1 m; 0.028 at HM95's 0.2 m); range 0.1 .. 20.0
     social_force.wall_cutoff: 1.5

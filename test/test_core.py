@@ -189,8 +189,8 @@ def test_serial_and_parallel_kernels_agree():
 
 def test_cell_list_matches_all_pairs_within_documented_cutoff_error():
     """The cell list finds every pair with b <= cutoff: compare with a brute-force sum
-    over all pairs; the difference per walker is bounded by the neglected pairs, each at
-    most (V0/sigma) e^{-b_c/sigma} |grad b| (forces.cutoff_force_error)."""
+    over all pairs; each neglected pair's force is at most (V0/sigma) e^{-b_c/sigma} A/b_c,
+    A the semi-major axis of its ellipse at b_c (forces.cutoff_force_error)."""
     p = SocialForceParams.preset("hm95", step_time=0.4, ellipse_axis="velocity")
     sim = Simulation((0, 0, 20, 20), params=p, seed=4)
     d = sim.add_destination(direction=(1, 0))
@@ -203,6 +203,8 @@ def test_cell_list_matches_all_pairs_within_documented_cutoff_error():
     pos, vel = sim.state.pos, sim.state.vel
     want = np.zeros((n, 2))
     nneglect = np.zeros(n)
+    excess = []                  # neglected force / its bound, per neglected pair
+    minor = []                   # neglected force / the minor-axis value
     for i in range(n):
         a = (sim.state.v0[i] * e[i] - vel[i]) / p.tau
         for j in range(n):
@@ -216,12 +218,24 @@ def test_cell_list_matches_all_pairs_within_documented_cutoff_error():
                 a = a + w * np.array([fx, fy])
             else:
                 nneglect[i] += 1
+                excess.append(w * math.hypot(fx, fy) / forces.cutoff_force_error(
+                    p.cutoff, p.V0, p.sigma, math.hypot(*s)))
+                minor.append(w * math.hypot(fx, fy) / forces.cutoff_force_error(
+                    p.cutoff, p.V0, p.sigma))
         want[i] = a
     # every pair inside the cutoff is found: the cell-list sum equals the brute force
     # restricted to b <= b_c (up to summation order)
     assert np.allclose(got, want, atol=1e-9)
-    bound = forces.cutoff_force_error(p.cutoff, p.V0, p.sigma)
-    assert bound < 0.01  # documented: < 1 % of V0/sigma-scale forces with b_c = 2 m
+    # no neglected pair exceeds its bound (rounding: 1e-9), and some come close to it (0.99
+    # measured in 87,147 neglected pairs): the pairs just outside b_c in front of or behind
+    # a partner, where the bound is attained; there the minor-axis value alone is exceeded
+    assert len(excess) > 1000
+    assert max(excess) <= 1.0 + 1e-9
+    assert max(excess) > 0.9
+    assert max(minor) > 1.0
+    # HM95 at b_c = 2 m on the minor axis: the 0.0089 m/s^2 the docs quote
+    assert forces.cutoff_force_error(p.cutoff, p.V0, p.sigma) == pytest.approx(
+        0.0089, abs=5e-5)
 
 
 def test_periodic_corridor_wraps_and_interacts_across_the_seam():

@@ -176,15 +176,21 @@ def interaction_radius(cutoff_b: float, s_max: float) -> float:
     return 0.5 * (math.sqrt(4.0 * cutoff_b ** 2 + s_max ** 2) + s_max)
 
 
-def cutoff_force_error(cutoff_b: float, V0: float, sigma: float) -> float:
-    """Largest force (m/s^2) one neglected pair could have exerted: (V0/sigma) e^{-b_c/sigma}.
+def cutoff_force_error(cutoff_b: float, V0: float, sigma: float, step: float = 0.0) -> float:
+    """Largest force (m/s^2) one neglected pair could have exerted (Eq5-Eq7 at b = b_c):
+    (V0/sigma) e^{-b_c/sigma} |grad b|, |grad b| at most A/b_c = sqrt(1 + s^2/(4 b_c^2))
+    for a partner whose step is ``step`` = |s| = v_b step_time.
 
-    |grad b| >= 1 (b grows at least as fast as the distance across the ellipse), so this
-    is the magnitude of the force at b = b_c along the minor axis; with the defaults
-    (b_c = 2 m, V0 = 2.5 m^2/s^2) it is 0.011 m/s^2, 0.4 % of the driving acceleration
-    v0/tau = 2.7 m/s^2 (0.0089 with HM95's V0 = 2.1).
+    |grad b| is 1 on the ellipse's minor axis and grows towards the ends of its major axis,
+    where it is A/b_c (A the semi-major axis); the perception weight is at most 1. With
+    step = 0 this is the minor-axis value (V0/sigma) e^{-b_c/sigma}: 0.0089 m/s^2 with
+    HM95's V0 = 2.1 at b_c = 2 m, 0.011 with the default V0 = 2.5, 0.4 % of the driving
+    acceleration v0/tau = 2.7 m/s^2. A walker at 1.34 m/s has s = 1.07 m with the default
+    step time 0.8 s (x 1.035) and 2.68 m with HM95's 2 s (x 1.20); test_core checks every
+    neglected pair of a random crowd against it.
     """
-    return V0 / sigma * math.exp(-cutoff_b / sigma)
+    return V0 / sigma * math.exp(-cutoff_b / sigma) * math.sqrt(
+        1.0 + step * step / (4.0 * cutoff_b * cutoff_b))
 
 
 def law_parameters(p) -> tuple:

@@ -128,9 +128,11 @@ class SocialForceParams(_Validated):
             "per axis, from the run's seeded generator; breaks exact ties such as two "
             "walkers meeting head-on"))
     cutoff: float = field(default=2.0, metadata=_meta(
-        "m", "b_c", "[P] see docs: force error < 0.9 % of V0/sigma", 0.1, 20.0,
+        "m", "b_c", "[P] e^{-b_c/sigma} = 0.13 % of V0/sigma at 2 m "
+        "(forces.cutoff_force_error)", 0.1, 20.0,
         doc="pairs with semi-minor axis b > cutoff do not interact; the neglected force per "
-            "pair is at most V0/sigma * exp(-cutoff/sigma)"))
+            "pair is at most V0/sigma * exp(-cutoff/sigma) * A/cutoff, A the semi-major "
+            "axis of the partner's ellipse at b = cutoff"))
     wall_cutoff: float = field(default=1.5, metadata=_meta(
         "m", "d_c", "[P] U0/R exp(-1.5/R) = 3e-5 m/s^2 (R = 0.1 m; 0.028 at HM95's 0.2 m)",
         0.1, 20.0,
