@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import os
 import subprocess
+import sys
 import time
 
 import pytest
@@ -15,6 +16,19 @@ def node_env(**extra: str) -> dict:
     logging unbuffered and uncoloured, plus ``extra``."""
     return dict(os.environ, PYTHONUNBUFFERED="1", RCUTILS_LOGGING_BUFFERED_STREAM="0",
                 RCUTILS_COLORIZED_OUTPUT="0", **extra)
+
+
+def discovery_range_seen(probe: str, env: str | None, timeout: float) -> str:
+    """Run ``probe`` (Python source that prints "RANGE <value>" where an entry point
+    would start rcl, then stops) with ROS_AUTOMATIC_DISCOVERY_RANGE set to ``env``
+    (None: unset), at most ``timeout`` s; its output, for the test to look for the range
+    it saw."""
+    environ = {k: v for k, v in os.environ.items() if k != "ROS_AUTOMATIC_DISCOVERY_RANGE"}
+    if env is not None:
+        environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = env
+    proc = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                          timeout=timeout, env=environ)
+    return proc.stdout + proc.stderr
 
 
 class NodeProcess:

@@ -202,7 +202,6 @@ def test_cell_list_matches_all_pairs_within_documented_cutoff_error():
     got = sim.compute_accelerations(e)
     pos, vel = sim.state.pos, sim.state.vel
     want = np.zeros((n, 2))
-    nneglect = np.zeros(n)
     excess = []                  # neglected force / its bound, per neglected pair
     minor = []                   # neglected force / the minor-axis value
     for i in range(n):
@@ -217,11 +216,10 @@ def test_cell_list_matches_all_pairs_within_documented_cutoff_error():
             if b <= p.cutoff:
                 a = a + w * np.array([fx, fy])
             else:
-                nneglect[i] += 1
-                excess.append(w * math.hypot(fx, fy) / forces.cutoff_force_error(
-                    p.cutoff, p.V0, p.sigma, math.hypot(*s)))
-                minor.append(w * math.hypot(fx, fy) / forces.cutoff_force_error(
-                    p.cutoff, p.V0, p.sigma))
+                f = w * math.hypot(fx, fy)
+                excess.append(f / forces.cutoff_force_error(p.cutoff, p.V0, p.sigma,
+                                                            math.hypot(*s)))
+                minor.append(f / forces.cutoff_force_error(p.cutoff, p.V0, p.sigma))
         want[i] = a
     # every pair inside the cutoff is found: the cell-list sum equals the brute force
     # restricted to b <= b_c (up to summation order)

@@ -15,7 +15,6 @@ import importlib.util
 import os
 import shutil
 import signal
-import subprocess
 import sys
 import types
 from importlib.metadata import entry_points
@@ -32,7 +31,7 @@ from rclpy.parameter import parameter_value_to_python  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import PointCloud2  # noqa: E402
 
-from node_process import NodeProcess  # noqa: E402
+from node_process import NodeProcess, discovery_range_seen  # noqa: E402
 from test_ros_nodes import Client, tsec  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -215,12 +214,8 @@ def test_parameter_file_generator_keeps_discovery_on_this_machine(env, expected)
     declarations: like every entry point it takes ROS_AUTOMATIC_DISCOVERY_RANGE from the
     environment, LOCALHOST when unset (it once started the node with DDS's default, the
     subnet). The probe replaces rclpy.init, so nothing is discovered or sent."""
-    environ = {k: v for k, v in os.environ.items() if k != "ROS_AUTOMATIC_DISCOVERY_RANGE"}
-    if env is not None:
-        environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = env
-    proc = subprocess.run([sys.executable, "-c", PARAMS_FILE_PROBE], capture_output=True,
-                          text=True, timeout=120, env=environ)
-    assert f"RANGE {expected}" in proc.stdout, proc.stdout + proc.stderr
+    out = discovery_range_seen(PARAMS_FILE_PROBE, env, timeout=120)
+    assert f"RANGE {expected}" in out, out
 
 
 # --------------------------------------------------------------------------- real nodes

@@ -28,6 +28,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile  # noqa: E402
 from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 
+from node_process import discovery_range_seen  # noqa: E402
 from ped_sim_ros.ros import mcap as ros_mcap  # noqa: E402
 from ped_sim_ros.ros.player import PlayerNode  # noqa: E402
 
@@ -673,12 +674,8 @@ def test_recorder_node_discovery_range_is_the_environments_or_localhost(env, exp
     """README, Networking: recorder_node takes ROS_AUTOMATIC_DISCOVERY_RANGE from the
     environment when set, LOCALHOST when not (checked in its main(); the probe
     replaces the node, so nothing is discovered or sent)."""
-    environ = {k: v for k, v in os.environ.items() if k != "ROS_AUTOMATIC_DISCOVERY_RANGE"}
-    if env is not None:
-        environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = env
-    proc = subprocess.run([sys.executable, "-c", RANGE_PROBE], capture_output=True, text=True,
-                          timeout=60, env=environ)
-    assert f"RANGE {expected}" in proc.stdout, proc.stdout + proc.stderr
+    out = discovery_range_seen(RANGE_PROBE, env, timeout=60)
+    assert f"RANGE {expected}" in out, out
 
 
 def test_run_system_never_records_over_its_scenario(tmp_path):
